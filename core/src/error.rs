@@ -1,0 +1,165 @@
+//! Error and status conventions.
+//!
+//! softcatch separates two kinds of outcome, as OSQP and Clarabel do:
+//! - **errors** — something the caller must fix: a setting out of range, a model that is not
+//!   positive definite, a NaN in an input. They are `#[non_exhaustive]` enums implementing
+//!   [`core::error::Error`], returned as `Err` before any work is done, and each one names the
+//!   offending field;
+//! - **statuses** — how a correct call turned out at run time (solved, iteration cap reached,
+//!   object separating, direction singular, …). They are plain `Copy` enums or flags in the
+//!   result, never `Err`, and a caller on the real-time path acts on them (usually by degrading
+//!   to a safe hold) rather than propagating them.
+//!
+//! [`InputError`] is the shared vocabulary for bad values; each module's own error type wraps it
+//! and adds what only that module can detect.
+
+use core::fmt;
+
+/// A value handed to the core that cannot be used, with the name of the field that held it.
+///
+/// `field` is a path such as `"robot_state.mass"` or `"object_mass"`, so that an operator reading
+/// a log knows exactly what to fix.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum InputError {
+    /// The field holds NaN or ±∞.
+    NonFinite {
+        /// Name of the offending field.
+        field: &'static str,
+    },
+    /// The field must be strictly positive.
+    NotPositive {
+        /// Name of the offending field.
+        field: &'static str,
+        /// The value that was given.
+        value: f64,
+    },
+    /// The field must lie in the closed interval `[min, max]`.
+    OutOfRange {
+        /// Name of the offending field.
+        field: &'static str,
+        /// The value that was given.
+        value: f64,
+        /// Smallest admissible value.
+        min: f64,
+        /// Largest admissible value.
+        max: f64,
+    },
+    /// The field has the right type but not the required structure (e.g. a rotation block that
+    /// is not orthonormal, a homogeneous transform whose last row is not `[0 0 0 1]`).
+    Malformed {
+        /// Name of the offending field.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+}
+
+impl InputError {
+    /// The name of the field this error is about.
+    pub fn field(&self) -> &'static str {
+        match *self {
+            Self::NonFinite { field }
+            | Self::NotPositive { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::Malformed { field, .. } => field,
+        }
+    }
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::NonFinite { field } => write!(f, "`{field}` contains NaN or infinity"),
+            Self::NotPositive { field, value } => {
+                write!(f, "`{field}` must be > 0, got {value}")
+            }
+            Self::OutOfRange {
+                field,
+                value,
+                min,
+                max,
+            } => write!(f, "`{field}` must lie in [{min}, {max}], got {value}"),
+            Self::Malformed { field, reason } => write!(f, "`{field}` is malformed: {reason}"),
+        }
+    }
+}
+
+impl core::error::Error for InputError {}
+
+/// `Ok(x)` if `x` is finite.
+pub(crate) fn finite(field: &'static str, x: f64) -> Result<f64, InputError> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(InputError::NonFinite { field })
+    }
+}
+
+/// `Ok(())` if every element is finite.
+pub(crate) fn all_finite<'a>(
+    field: &'static str,
+    values: impl IntoIterator<Item = &'a f64>,
+) -> Result<(), InputError> {
+    if values.into_iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(InputError::NonFinite { field })
+    }
+}
+
+/// `Ok(x)` if `x` is finite and strictly positive.
+pub(crate) fn positive(field: &'static str, x: f64) -> Result<f64, InputError> {
+    finite(field, x)?;
+    if x > 0.0 {
+        Ok(x)
+    } else {
+        Err(InputError::NotPositive { field, value: x })
+    }
+}
+
+/// `Ok(x)` if `x` is finite and `min ≤ x ≤ max`.
+pub(crate) fn in_range(field: &'static str, x: f64, min: f64, max: f64) -> Result<f64, InputError> {
+    finite(field, x)?;
+    if (min..=max).contains(&x) {
+        Ok(x)
+    } else {
+        Err(InputError::OutOfRange {
+            field,
+            value: x,
+            min,
+            max,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::string::ToString;
+
+    #[test]
+    fn checks_name_the_field_and_value() {
+        assert_eq!(
+            finite("a.b", f64::NAN),
+            Err(InputError::NonFinite { field: "a.b" })
+        );
+        assert_eq!(finite("a.b", 2.0), Ok(2.0));
+        assert_eq!(
+            positive("mass", 0.0),
+            Err(InputError::NotPositive {
+                field: "mass",
+                value: 0.0
+            })
+        );
+        assert_eq!(
+            positive("mass", f64::INFINITY),
+            Err(InputError::NonFinite { field: "mass" })
+        );
+        let e = in_range("restitution", 1.5, 0.0, 1.0).unwrap_err();
+        assert_eq!(e.field(), "restitution");
+        assert_eq!(e.to_string(), "`restitution` must lie in [0, 1], got 1.5");
+        assert!(all_finite("q", &[1.0, 2.0]).is_ok());
+        assert!(all_finite("q", &[1.0, f64::NEG_INFINITY]).is_err());
+    }
+}

@@ -1,0 +1,9 @@
+//! Shared helpers of softcatch's integration tests.
+//!
+//! - [`alloc`]: a counting global allocator and [`alloc::assert_no_alloc`], the zero-allocation
+//!   check every real-time entry point is held to.
+//! - [`random`]: seeded generators of robot-like test data.
+#![deny(missing_docs)]
+
+pub mod alloc;
+pub mod random;
