@@ -16,6 +16,34 @@
 //! - [`impact`]: the rigid-body impact model (reflected mass, impulse, post-impact velocities).
 //! - [`predict`]: ballistic object prediction.
 //! - [`error`]: the error and status conventions shared by every module.
+//!
+//! # Example: how hard will the ball hit?
+//!
+//! ```
+//! use nalgebra::Vector3;
+//! use softcatch_core::impact::{predict_impact, ContactNormal, ImpactParams, PulseShape};
+//! use softcatch_core::predict::{Ballistic, Crossing};
+//! use softcatch_core::{Matrix6x7, Matrix7, Vector7};
+//!
+//! // The paper's drop: a 0.5 kg ball released 0.27 m above a plate held at 0.5 m.
+//! let ball = Ballistic::free_fall(Vector3::new(0.45, 0.0, 0.77 + 0.0475))?;
+//! let t = ball.time_to_height(0.5 + 0.0475, Crossing::Descending).unwrap();
+//! let v_ball = ball.state_at(t).velocity; // ≈ −2.3 m/s
+//!
+//! // A toy robot whose joint 3 moves the plate vertically with 4 kg of reflected mass.
+//! let mut j = Matrix6x7::zeros();
+//! j[(2, 2)] = 1.0;
+//! let m = Matrix7::identity() * 4.0;
+//! let mut dq = Vector7::zeros();
+//! dq[2] = -1.0; // plate moving down at 1 m/s: velocity matching
+//! let up = ContactNormal::at_origin(Vector3::z())?;
+//! let params = ImpactParams { object_mass: 0.5, restitution: 0.5 };
+//! let impact = predict_impact(&params, &j, &m, &dq, &up, &v_ball)?;
+//! assert!((impact.closing_speed - 1.30).abs() < 0.01);
+//! let peak = impact.peak_force(0.01, PulseShape::HalfSine)?; // N, over a 10 ms contact
+//! assert!(peak > 0.0 && peak < 200.0);
+//! # Ok::<(), Box<dyn core::error::Error>>(())
+//! ```
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
