@@ -5,6 +5,9 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod clarabel_ref;
+pub mod sequences;
+
 /// Order statistics of a set of measurements (any unit; the harnesses use µs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {

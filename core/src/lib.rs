@@ -15,6 +15,8 @@
 //! - [`limits`]: the Franka Panda and FR3 limits with their sources.
 //! - [`impact`]: the rigid-body impact model (reflected mass, impulse, post-impact velocities).
 //! - [`predict`]: ballistic object prediction.
+//! - [`qp`]: the velocity-matching QP and its OSQP-style ADMM solver.
+//! - [`plan`]: the receding-horizon planner over six axes and the catching point.
 //! - [`error`]: the error and status conventions shared by every module.
 //!
 //! # Example: how hard will the ball hit?
@@ -59,7 +61,9 @@ extern crate std;
 pub mod error;
 pub mod impact;
 pub mod limits;
+pub mod plan;
 pub mod predict;
+pub mod qp;
 pub mod types;
 
 pub use error::InputError;

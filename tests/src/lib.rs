@@ -3,7 +3,9 @@
 //! - [`alloc`]: a counting global allocator and [`alloc::assert_no_alloc`], the zero-allocation
 //!   check every real-time entry point is held to.
 //! - [`random`]: seeded generators of robot-like test data.
+//! - [`qp_cases`]: instances of the velocity-matching QP for cross-checks.
 #![deny(missing_docs)]
 
 pub mod alloc;
+pub mod qp_cases;
 pub mod random;

@@ -1,0 +1,504 @@
+//! The receding-horizon velocity-matching planner: six axis QPs re-solved every tick, and the
+//! catching point they imply (paper §II-B, DESIGN §4).
+//!
+//! Each call to [`Planner::plan`] predicts the object's flight from its latest estimate, sets
+//! the horizon to the time the object needs to reach the floor (so it shrinks as the object
+//! falls; storage stays at the capacity `N` and the tail is simply not used), warm-starts each
+//! axis from its previous solution shifted by the time elapsed, and solves.
+//!
+//! Axes 0–2 are the EE position in the base frame; z (axis 2) carries the height reward γ and
+//! tracks the object's lowest point (centre minus radius), x and y track its centre. Axes 3–5
+//! are the rotation vector of the EE orientation relative to the orientation at [`Planner::reset`]
+//! (a small-angle chart, exact to second order): their reference is zero, so the rotations
+//! hold unless disturbed.
+
+#![allow(clippy::needless_range_loop)] // axis and stage loops over parallel arrays
+
+use core::fmt;
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::error::{InputError, all_finite, finite, positive};
+use crate::predict::{Ballistic, Crossing};
+use crate::qp::{
+    AxisConfig, AxisData, AxisLimits, AxisSolver, Info, Settings, SetupError, Weights,
+};
+use crate::types::{Pose, Twist};
+
+/// Number of planned axes: three translations and three rotations.
+pub const AXES: usize = 6;
+
+/// Planner configuration. Every field has a default from the paper or a stated choice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerConfig {
+    /// Planner step Δt, s. Default 1 ms (one control tick).
+    pub dt: f64,
+    /// Weights of x and y (paper: α = 0.15, β = 1, γ = 0).
+    pub weights_horizontal: Weights,
+    /// Weights of z (paper: α = 0.15, β = 1, γ = 1).
+    pub weights_vertical: Weights,
+    /// Weights of the rotation axes (hold: α = 0.15, β = 1, γ = 0).
+    pub weights_rotation: Weights,
+    /// Translational speed bound, m/s (paper: 1.0).
+    pub velocity_max: f64,
+    /// Translational acceleration bound, m/s² (paper: 6.0).
+    pub acceleration_max: f64,
+    /// Rotational speed bound, rad/s (paper: 2.5).
+    pub angular_velocity_max: f64,
+    /// Rotational acceleration bound, rad/s² (paper: 25.0).
+    pub angular_acceleration_max: f64,
+    /// Lower corner of the EE workspace box in the base frame, m. Default (0.2, −0.4, 0.15):
+    /// in front of a Panda, the plate at least 15 cm above the base plane.
+    pub workspace_min: [f64; 3],
+    /// Upper corner of the workspace box, m. Default (0.8, 0.4, 0.9).
+    pub workspace_max: [f64; 3],
+    /// Largest rotation away from the reset orientation per axis, rad. Default 0.5.
+    pub rotation_range: f64,
+    /// Height of the floor in the base frame, m: the horizon ends when the object's lowest
+    /// point gets there. Default 0 (the base plane, as the paper).
+    pub floor_height: f64,
+    /// Object radius, m (centre to lowest point). Default 0.0475 (the paper's ball).
+    pub object_radius: f64,
+    /// Solver settings shared by the six axes.
+    pub settings: Settings,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            weights_horizontal: Weights::PAPER_XY,
+            weights_vertical: Weights::PAPER_Z,
+            weights_rotation: Weights::PAPER_XY,
+            velocity_max: 1.0,
+            acceleration_max: 6.0,
+            angular_velocity_max: 2.5,
+            angular_acceleration_max: 25.0,
+            workspace_min: [0.2, -0.4, 0.15],
+            workspace_max: [0.8, 0.4, 0.9],
+            rotation_range: 0.5,
+            floor_height: 0.0,
+            object_radius: 0.0475,
+            settings: Settings::default(),
+        }
+    }
+}
+
+const AXIS_NAMES: [&str; AXES] = ["x", "y", "z", "rx", "ry", "rz"];
+
+impl PlannerConfig {
+    /// The QP configuration of axis `i` (0–5).
+    pub fn axis(&self, i: usize) -> AxisConfig {
+        let (weights, limits) = if i < 3 {
+            (
+                if i == 2 {
+                    self.weights_vertical
+                } else {
+                    self.weights_horizontal
+                },
+                AxisLimits {
+                    position_min: self.workspace_min[i],
+                    position_max: self.workspace_max[i],
+                    velocity_max: self.velocity_max,
+                    acceleration_max: self.acceleration_max,
+                },
+            )
+        } else {
+            (
+                self.weights_rotation,
+                AxisLimits {
+                    position_min: -self.rotation_range,
+                    position_max: self.rotation_range,
+                    velocity_max: self.angular_velocity_max,
+                    acceleration_max: self.angular_acceleration_max,
+                },
+            )
+        };
+        AxisConfig {
+            weights,
+            limits,
+            dt: self.dt,
+        }
+    }
+
+    /// Validates every field (each axis's QP configuration included).
+    pub fn validate(&self) -> Result<(), PlanError> {
+        positive("planner.dt", self.dt)?;
+        finite("planner.floor_height", self.floor_height)?;
+        finite("planner.object_radius", self.object_radius)?;
+        if self.object_radius < 0.0 {
+            return Err(InputError::OutOfRange {
+                field: "planner.object_radius",
+                value: self.object_radius,
+                min: 0.0,
+                max: f64::MAX,
+            }
+            .into());
+        }
+        positive("planner.rotation_range", self.rotation_range)?;
+        all_finite("planner.workspace_min", &self.workspace_min)?;
+        all_finite("planner.workspace_max", &self.workspace_max)?;
+        for i in 0..AXES {
+            self.axis(i).validate().map_err(|error| PlanError::Axis {
+                axis: AXIS_NAMES[i],
+                error,
+            })?;
+        }
+        self.settings.validate().map_err(PlanError::Settings)?;
+        Ok(())
+    }
+}
+
+/// Planner setup errors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum PlanError {
+    /// A planner field is invalid.
+    Invalid(InputError),
+    /// The QP configuration of an axis is invalid.
+    Axis {
+        /// `x`, `y`, `z`, `rx`, `ry` or `rz`.
+        axis: &'static str,
+        /// What is wrong.
+        error: SetupError,
+    },
+    /// The solver settings are invalid.
+    Settings(SetupError),
+}
+
+impl From<InputError> for PlanError {
+    fn from(e: InputError) -> Self {
+        Self::Invalid(e)
+    }
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Invalid(e) => e.fmt(f),
+            Self::Axis { axis, error } => write!(f, "axis {axis}: {error}"),
+            Self::Settings(e) => write!(f, "solver settings: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for PlanError {}
+
+/// Where and how the plan meets the object.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CatchingPoint {
+    /// Steps from now to contact.
+    pub step: usize,
+    /// Contact time t_c, s (planner clock).
+    pub time: f64,
+    /// Planned EE position at contact x_c, m.
+    pub position: Vector3<f64>,
+    /// Planned EE velocity at contact ẋ_c, m/s.
+    pub velocity: Vector3<f64>,
+    /// Predicted object velocity at contact, m/s.
+    pub object_velocity: Vector3<f64>,
+}
+
+impl CatchingPoint {
+    /// Predicted relative velocity at contact (EE minus object), m/s.
+    pub fn relative_velocity(&self) -> Vector3<f64> {
+        self.velocity - self.object_velocity
+    }
+}
+
+/// Outcome of one planning tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum PlanStatus {
+    /// No plan yet.
+    #[default]
+    Idle,
+    /// Every axis solved.
+    Planned,
+    /// At least one axis did not solve (see [`Plan::axes`]); the plan holds each axis's
+    /// bound-respecting best iterate, which the caller may execute or not.
+    Degraded,
+    /// The object's lowest point is at or below the floor: nothing left to plan.
+    ObjectGone,
+    /// An input was NaN, infinite or inconsistent; the previous plan is kept and not valid.
+    InvalidInput(InputError),
+}
+
+/// The result of a planning tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Plan {
+    /// Status.
+    pub status: PlanStatus,
+    /// Horizon used, steps.
+    pub horizon: usize,
+    /// `true` if the object reaches the floor later than the capacity allows: the horizon was
+    /// cut at `N`.
+    pub truncated: bool,
+    /// Per-axis solver reports (x, y, z, rx, ry, rz).
+    pub axes: [Info; AXES],
+    /// The first planned velocity [v; ω], the command for the coming step.
+    pub velocity: [f64; AXES],
+    /// The catching point, if the plan meets the object within the horizon.
+    pub catching_point: Option<CatchingPoint>,
+}
+
+/// The receding-horizon velocity-matching planner with horizon capacity `N`.
+#[derive(Debug, Clone)]
+pub struct Planner<const N: usize> {
+    config: PlannerConfig,
+    solvers: [AxisSolver<N>; AXES],
+    object_velocity: [[f64; N]; 3],
+    object_position: [[f64; N]; 3],
+    zeros: [f64; N],
+    reference_orientation: UnitQuaternion<f64>,
+    last_time: Option<f64>,
+    plan: Plan,
+}
+
+impl<const N: usize> Planner<N> {
+    /// A planner for `config`, validated here.
+    pub fn new(config: PlannerConfig) -> Result<Self, PlanError> {
+        config.validate()?;
+        let solver = |i: usize| {
+            AxisSolver::new(config.axis(i), config.settings).map_err(|error| PlanError::Axis {
+                axis: AXIS_NAMES[i],
+                error,
+            })
+        };
+        Ok(Self {
+            config,
+            solvers: [
+                solver(0)?,
+                solver(1)?,
+                solver(2)?,
+                solver(3)?,
+                solver(4)?,
+                solver(5)?,
+            ],
+            object_velocity: [[0.0; N]; 3],
+            object_position: [[0.0; N]; 3],
+            zeros: [0.0; N],
+            reference_orientation: UnitQuaternion::identity(),
+            last_time: None,
+            plan: Plan::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// The solver of axis `i` (0–5), e.g. for its solution and duals.
+    pub fn solver(&self, i: usize) -> Option<&AxisSolver<N>> {
+        self.solvers.get(i)
+    }
+
+    /// The last plan.
+    pub fn last_plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// Starts a new catch: the rotations will hold `orientation`, and the next plan is cold.
+    pub fn reset(&mut self, orientation: UnitQuaternion<f64>) {
+        self.reference_orientation = orientation;
+        self.last_time = None;
+        for s in &mut self.solvers {
+            s.cold_start();
+        }
+        self.plan = Plan::default();
+    }
+
+    /// The rotation vector of `orientation` relative to the reset orientation, in `O`.
+    fn rotation_vector(&self, orientation: &UnitQuaternion<f64>) -> Vector3<f64> {
+        (orientation * self.reference_orientation.inverse()).scaled_axis()
+    }
+
+    /// The axis data of the last `plan` call (for exporting the same problems to other
+    /// solvers). `None` before the first plan or for a bad axis index.
+    pub fn axis_data(&self, i: usize, position: f64, velocity: f64) -> Option<AxisData<'_>> {
+        let t = self.plan.horizon;
+        if t == 0 || i >= AXES {
+            return None;
+        }
+        let (vo, po) = if i < 3 {
+            (&self.object_velocity[i][..t], &self.object_position[i][..t])
+        } else {
+            (&self.zeros[..t], &self.zeros[..t])
+        };
+        Some(AxisData {
+            position,
+            velocity,
+            object_velocity: vo,
+            object_position: po,
+        })
+    }
+
+    /// The measured position of axis `i` as the planner sees it (translation, or the rotation
+    /// vector relative to the reset orientation).
+    pub fn axis_position(&self, pose: &Pose, i: usize) -> f64 {
+        if i < 3 {
+            pose.position[i]
+        } else {
+            self.rotation_vector(&pose.orientation)[i - 3]
+        }
+    }
+
+    /// Plans from the EE `pose` and `twist` at time `now` (s) for an object in ballistic flight
+    /// whose epoch state was estimated at `object_time` (s, same clock).
+    pub fn plan(
+        &mut self,
+        now: f64,
+        pose: &Pose,
+        twist: &Twist,
+        object: &Ballistic,
+        object_time: f64,
+    ) -> &Plan {
+        if let Err(e) = self.check_inputs(now, pose, twist, object_time) {
+            self.plan.status = PlanStatus::InvalidInput(e);
+            return &self.plan;
+        }
+        let cfg = self.config;
+        let dt = cfg.dt;
+        let since = now - object_time;
+        let bottom = |z: f64| z - cfg.object_radius;
+
+        // Horizon: until the object's lowest point reaches the floor.
+        let start = object.state_at(since);
+        let floor_centre = cfg.floor_height + cfg.object_radius;
+        if start.position.z <= floor_centre {
+            self.plan.status = PlanStatus::ObjectGone;
+            return &self.plan;
+        }
+        let to_floor = object
+            .time_to_height(floor_centre, Crossing::Descending)
+            .map(|t| t - since);
+        let steps = match to_floor {
+            Some(t) if t > 0.0 => libm::ceil(t / dt),
+            _ => N as f64, // never reaches the floor (thrown up and away): plan the capacity
+        };
+        let truncated = steps > N as f64;
+        let t = if truncated {
+            N
+        } else {
+            (steps as usize).max(1)
+        };
+
+        for k in 0..t {
+            let s0 = object.state_at(since + k as f64 * dt);
+            let s1 = object.state_at(since + (k + 1) as f64 * dt);
+            for i in 0..3 {
+                self.object_velocity[i][k] = s0.velocity[i];
+                self.object_position[i][k] = s1.position[i];
+            }
+            self.object_position[2][k] = bottom(s1.position.z);
+        }
+
+        // Warm start: shift each axis by the steps elapsed since the last plan.
+        let shift = match self.last_time {
+            Some(last) if now >= last => libm::round((now - last) / dt) as usize,
+            _ => usize::MAX,
+        };
+        self.last_time = Some(now);
+        let rotation = self.rotation_vector(&pose.orientation);
+        let measured = [
+            (pose.position.x, twist.linear.x),
+            (pose.position.y, twist.linear.y),
+            (pose.position.z, twist.linear.z),
+            (rotation.x, twist.angular.x),
+            (rotation.y, twist.angular.y),
+            (rotation.z, twist.angular.z),
+        ];
+        let mut all_solved = true;
+        for (i, solver) in self.solvers.iter_mut().enumerate() {
+            if shift == usize::MAX {
+                solver.cold_start();
+            } else {
+                solver.shift(shift);
+            }
+            let (vo, po) = if i < 3 {
+                (&self.object_velocity[i][..t], &self.object_position[i][..t])
+            } else {
+                (&self.zeros[..t], &self.zeros[..t])
+            };
+            let data = AxisData {
+                position: measured[i].0,
+                velocity: measured[i].1,
+                object_velocity: vo,
+                object_position: po,
+            };
+            let info = *solver.solve(&data);
+            all_solved &= info.status.is_solved();
+            self.plan.axes[i] = info;
+            self.plan.velocity[i] = solver.solution().first().copied().unwrap_or(0.0);
+        }
+        self.plan.horizon = t;
+        self.plan.truncated = truncated;
+        self.plan.status = if all_solved {
+            PlanStatus::Planned
+        } else {
+            PlanStatus::Degraded
+        };
+        self.plan.catching_point = self.catching_point(now, pose, object, since, t);
+        &self.plan
+    }
+
+    fn check_inputs(
+        &self,
+        now: f64,
+        pose: &Pose,
+        twist: &Twist,
+        object_time: f64,
+    ) -> Result<(), InputError> {
+        finite("now", now)?;
+        finite("object_time", object_time)?;
+        if !pose.is_finite() {
+            return Err(InputError::NonFinite { field: "pose" });
+        }
+        all_finite("twist.linear", twist.linear.iter())?;
+        all_finite("twist.angular", twist.angular.iter())?;
+        if let Some(last) = self.last_time
+            && now < last
+        {
+            return Err(InputError::OutOfRange {
+                field: "now",
+                value: now,
+                min: last,
+                max: f64::MAX,
+            });
+        }
+        Ok(())
+    }
+
+    /// The first step k at which the planned plate height reaches the object's lowest point.
+    fn catching_point(
+        &self,
+        now: f64,
+        pose: &Pose,
+        object: &Ballistic,
+        since: f64,
+        t: usize,
+    ) -> Option<CatchingPoint> {
+        let dt = self.config.dt;
+        let v: [&[f64]; 3] = [
+            self.solvers[0].solution(),
+            self.solvers[1].solution(),
+            self.solvers[2].solution(),
+        ];
+        let mut p = pose.position;
+        for k in 0..t {
+            let vel = Vector3::new(v[0][k], v[1][k], v[2][k]);
+            p += vel * dt;
+            if p.z >= self.object_position[2][k] {
+                let step = k + 1;
+                return Some(CatchingPoint {
+                    step,
+                    time: now + step as f64 * dt,
+                    position: p,
+                    velocity: vel,
+                    object_velocity: object.state_at(since + step as f64 * dt).velocity,
+                });
+            }
+        }
+        None
+    }
+}

@@ -1,0 +1,56 @@
+//! Pre-catch velocity matching: the bounded QP of the paper's eq. (5) and our OSQP-style ADMM
+//! solver for it.
+//!
+//! # Formulation (DESIGN §4)
+//! Per Cartesian axis, with decision variables the velocities v_0 … v_{T−1} over a horizon of
+//! T steps of Δt and positions p_k = p_now + Δt Σ_{j<k} v_j (k = 1 … T):
+//!
+//! ```text
+//! minimise    ½ [ α Σ_k (v_k − v_o,k)² + β Σ_k (p_k − p_o,k)² − γ Σ_k p_k² ]
+//! subject to  p_min ≤ p_k ≤ p_max,   |v_k| ≤ v_max,   |v_k − v_{k−1}| ≤ Δt·a_max,   v_{−1} = v_now
+//! ```
+//!
+//! In OSQP's form min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, x = v ∈ ℝᵀ and A stacks three row classes
+//! of T rows each: rate (a difference operator), velocity (identity) and position (Δt times a
+//! prefix sum). P = αI + (β − γ)Δt²SᵀS is dense, so it is never formed: every product with
+//! P, A or Aᵀ is an O(T) recurrence, and OSQP's linear system (P + σI + AᵀRA)x̃ = b is solved
+//! as an LQR problem over the state (p_k, v_{k−1}) by a Riccati recursion ([`riccati`]).
+//! α > 0 and γ ≤ β make P positive definite: the problem is strictly convex, has a unique
+//! solution, and is never dual infeasible, so no dual-infeasibility check is needed.
+//!
+//! # Algorithm
+//! [`AxisSolver`] runs OSQP's ADMM (Stellato et al., *OSQP: an operator splitting solver for
+//! quadratic programs*, Math. Prog. Comp. 2020, Algorithm 1): relaxation α_r = 1.6, proximal σ,
+//! one ρ per row class adapted by OSQP's residual-balancing rule, termination on the primal
+//! and dual residuals with absolute and relative tolerances, OSQP's primal infeasibility
+//! certificate, warm start of (x, z, y), and a hard iteration cap. Polishing (OSQP §5.4) guesses
+//! the active set from (z, y), solves the equality-constrained problem exactly — again a
+//! Riccati recursion, with each active stage's velocity pinned by its row — recovers the
+//! multipliers by a backward sweep, and accepts only a result that is primal feasible with
+//! correctly signed multipliers. Because the optimum of the catching problem is fixed by its
+//! active set (bang-bang: accelerate at the limit, then hold the velocity limit), a correct
+//! guess gives the exact answer, and [`Polish::Eager`] tries the warm start's active set before
+//! iterating at all.
+//!
+//! # Cost and memory
+//! Per ADMM iteration, T steps of: backward pass ≈ 14 flops, forward rollout and the three
+//! row updates ≈ 30 flops — about 45·T flops (≈ 18 000 for T = 400), no division. A
+//! termination check costs ≈ 30·T, a polish ≈ 80·T, a ρ refactorisation ≈ 20·N. Memory is
+//! fixed by the capacity N: 14·N + O(1) doubles per axis, 57 KiB for N = 512.
+//!
+//! [`riccati`]: self#formulation-design-4
+
+// The kernels walk several arrays in lock step by stage index k and row class c; index loops
+// say that more plainly than zipped iterators (STYLE.md, convention 1).
+#![allow(clippy::needless_range_loop)]
+
+mod info;
+mod problem;
+mod riccati;
+mod settings;
+mod solver;
+
+pub use info::{Info, PolishStatus, Status};
+pub use problem::{AxisConfig, AxisData, AxisLimits, POSITION, RATE, VELOCITY, Weights, objective};
+pub use settings::{AdaptiveRho, Polish, Rho, Settings, SetupError};
+pub use solver::AxisSolver;

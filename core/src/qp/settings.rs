@@ -1,0 +1,270 @@
+//! Solver settings and setup errors.
+
+use core::fmt;
+
+use crate::error::{InputError, in_range, positive};
+
+/// Step sizes ρ of the ADMM penalty, one per constraint class (per-row ρ, OSQP §5.2).
+///
+/// The classes differ by orders of magnitude in how often they are active and how stiff they
+/// are: in a catching plan the acceleration (rate) rows are active over the first part of the
+/// horizon, the velocity rows over the rest, and the workspace (position) rows almost never.
+/// A single ρ must then be a poor compromise; see the module docs for what was measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rho {
+    /// ρ of the rate rows `v_k − v_{k−1}` (m/s).
+    pub rate: f64,
+    /// ρ of the velocity rows `v_k` (m/s).
+    pub velocity: f64,
+    /// ρ of the position rows `p_k` (m).
+    pub position: f64,
+}
+
+impl Default for Rho {
+    fn default() -> Self {
+        Self {
+            rate: 10.0,
+            velocity: 1.0,
+            position: 1e-3,
+        }
+    }
+}
+
+impl Rho {
+    /// The three values as an array, in row-class order (rate, velocity, position).
+    pub fn as_array(&self) -> [f64; 3] {
+        [self.rate, self.velocity, self.position]
+    }
+
+    /// From an array in row-class order.
+    pub fn from_array(a: [f64; 3]) -> Self {
+        Self {
+            rate: a[0],
+            velocity: a[1],
+            position: a[2],
+        }
+    }
+}
+
+/// How ρ adapts during a solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AdaptiveRho {
+    /// ρ stays at its current value.
+    Off,
+    /// OSQP's rule (Stellato et al. 2020, §5.2), per class: every `interval` iterations each
+    /// class's ρ is scaled by √(relative primal residual of the class / relative dual
+    /// residual), and the factorisation is redone if some class changes by more than a factor
+    /// `tolerance`, at most `max_updates` times per solve (each update costs one Riccati
+    /// recursion, so the cap bounds the work).
+    Balanced {
+        /// Iterations between adaptation checks.
+        interval: u32,
+        /// Smallest change factor worth a refactorisation.
+        tolerance: f64,
+        /// Refactorisations allowed per solve.
+        max_updates: u32,
+    },
+}
+
+/// When solution polishing (OSQP §5.4) is attempted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Polish {
+    /// Never: the answer is the ADMM iterate.
+    Off,
+    /// After ADMM has converged, as in OSQP.
+    AtTermination,
+    /// Before the first iteration (on the warm-start active set) and at every termination
+    /// check; the solve ends at the first polish that passes the optimality checks.
+    Eager,
+}
+
+/// Settings of the ADMM solver. Validated once by [`Settings::validate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Initial per-class ρ.
+    pub rho: Rho,
+    /// Bounds every adapted ρ stays within.
+    pub rho_min: f64,
+    /// Bounds every adapted ρ stays within.
+    pub rho_max: f64,
+    /// ρ adaptation rule.
+    pub adaptive_rho: AdaptiveRho,
+    /// ρ of a row away from its bound, as a fraction of its class's ρ. OSQP gives rows that
+    /// cannot be active ρ_min; rows that are merely inactive now get this fraction, and are
+    /// switched back to the full ρ when their slack reaches a bound (checked at every
+    /// termination check; the Riccati gains are rebuilt then, ≈ 20·T flops).
+    pub rho_inactive_ratio: f64,
+    /// Proximal weight σ > 0 on x (OSQP default 1e-6).
+    pub sigma: f64,
+    /// Over-relaxation α ∈ (0, 2) (OSQP default 1.6).
+    pub relaxation: f64,
+    /// Absolute tolerance on the primal and dual residuals.
+    pub eps_abs: f64,
+    /// Relative tolerance on the primal and dual residuals.
+    pub eps_rel: f64,
+    /// Tolerance of the primal infeasibility certificate.
+    pub eps_prim_inf: f64,
+    /// Hard cap on ADMM iterations per solve.
+    pub max_iter: u32,
+    /// Iterations between termination checks (each costs about one iteration).
+    pub check_interval: u32,
+    /// Polishing policy.
+    pub polish: Polish,
+    /// Active-set correction rounds per polish (1 is OSQP's single polish).
+    pub polish_rounds: u32,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            rho: Rho::default(),
+            rho_min: 1e-6,
+            rho_max: 1e6,
+            adaptive_rho: AdaptiveRho::Balanced {
+                interval: 25,
+                tolerance: 5.0,
+                max_updates: 16,
+            },
+            rho_inactive_ratio: 1e-3,
+            sigma: 1e-6,
+            relaxation: 1.6,
+            eps_abs: 1e-6,
+            eps_rel: 1e-6,
+            eps_prim_inf: 1e-6,
+            max_iter: 400,
+            check_interval: 5,
+            polish: Polish::Eager,
+            polish_rounds: 8,
+        }
+    }
+}
+
+/// Errors in the solver settings or in the problem's configuration: fixed once, before any
+/// solve, and each names the field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum SetupError {
+    /// A field is NaN, infinite, or outside its range.
+    Invalid(InputError),
+    /// γ > β makes the velocity-matching cost non-convex (the −γ‖p‖² term outweighs β‖p‖²).
+    NonConvex {
+        /// The configured γ.
+        gamma: f64,
+        /// The configured β.
+        beta: f64,
+    },
+    /// A bound's lower end is not below its upper end.
+    EmptyBounds {
+        /// The field holding the lower end.
+        field: &'static str,
+    },
+    /// The horizon capacity must be at least one step.
+    ZeroCapacity,
+}
+
+impl From<InputError> for SetupError {
+    fn from(e: InputError) -> Self {
+        Self::Invalid(e)
+    }
+}
+
+impl fmt::Display for SetupError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Invalid(e) => e.fmt(f),
+            Self::NonConvex { gamma, beta } => write!(
+                f,
+                "`weights.gamma` = {gamma} exceeds `weights.beta` = {beta}: the problem is non-convex"
+            ),
+            Self::EmptyBounds { field } => write!(f, "`{field}` is not below its upper bound"),
+            Self::ZeroCapacity => f.write_str("the horizon capacity must be at least one step"),
+        }
+    }
+}
+
+impl core::error::Error for SetupError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            Self::Invalid(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl Settings {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        positive("settings.rho.rate", self.rho.rate)?;
+        positive("settings.rho.velocity", self.rho.velocity)?;
+        positive("settings.rho.position", self.rho.position)?;
+        positive("settings.rho_min", self.rho_min)?;
+        positive("settings.rho_max", self.rho_max)?;
+        if self.rho_min > self.rho_max {
+            return Err(SetupError::EmptyBounds {
+                field: "settings.rho_min",
+            });
+        }
+        for (field, r) in [
+            ("settings.rho.rate", self.rho.rate),
+            ("settings.rho.velocity", self.rho.velocity),
+            ("settings.rho.position", self.rho.position),
+        ] {
+            in_range(field, r, self.rho_min, self.rho_max)?;
+        }
+        in_range(
+            "settings.rho_inactive_ratio",
+            self.rho_inactive_ratio,
+            1e-9,
+            1.0,
+        )?;
+        positive("settings.sigma", self.sigma)?;
+        in_range("settings.relaxation", self.relaxation, 1e-3, 2.0 - 1e-3)?;
+        in_range("settings.eps_abs", self.eps_abs, 0.0, 1.0)?;
+        in_range("settings.eps_rel", self.eps_rel, 0.0, 1.0)?;
+        positive("settings.eps_prim_inf", self.eps_prim_inf)?;
+        if self.eps_abs == 0.0 && self.eps_rel == 0.0 {
+            return Err(InputError::NotPositive {
+                field: "settings.eps_abs",
+                value: 0.0,
+            }
+            .into());
+        }
+        if self.max_iter == 0 {
+            return Err(InputError::NotPositive {
+                field: "settings.max_iter",
+                value: 0.0,
+            }
+            .into());
+        }
+        if self.polish_rounds == 0 {
+            return Err(InputError::NotPositive {
+                field: "settings.polish_rounds",
+                value: 0.0,
+            }
+            .into());
+        }
+        if self.check_interval == 0 {
+            return Err(InputError::NotPositive {
+                field: "settings.check_interval",
+                value: 0.0,
+            }
+            .into());
+        }
+        if let AdaptiveRho::Balanced {
+            interval,
+            tolerance,
+            ..
+        } = self.adaptive_rho
+        {
+            if interval == 0 {
+                return Err(InputError::NotPositive {
+                    field: "settings.adaptive_rho.interval",
+                    value: 0.0,
+                }
+                .into());
+            }
+            in_range("settings.adaptive_rho.tolerance", tolerance, 1.0, f64::MAX)?;
+        }
+        Ok(())
+    }
+}

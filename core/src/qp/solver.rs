@@ -1,0 +1,945 @@
+//! The ADMM solver (OSQP's algorithm) for one axis of the velocity-matching QP.
+
+use super::info::{Info, PolishStatus, Status};
+use super::problem::{AxisConfig, AxisData, POSITION, RATE, VELOCITY, objective};
+use super::riccati::{GainTable, Stage, StageWeights, polish_backward};
+use super::settings::{AdaptiveRho, Polish, Settings, SetupError};
+
+/// Number of row classes (rate, velocity, position).
+const CLASSES: usize = 3;
+
+/// Residuals and the norms OSQP scales its tolerances with.
+#[derive(Debug, Clone, Copy, Default)]
+struct Residuals {
+    prim: f64,
+    dual: f64,
+    /// Per-class primal residual relative to its scale, for ρ adaptation.
+    prim_rel: [f64; CLASSES],
+    dual_rel: f64,
+    eps_prim: f64,
+    eps_dual: f64,
+}
+
+/// OSQP-style ADMM solver for one axis with capacity for horizons of up to `N` steps.
+///
+/// Owns all of its working memory (about 14·N doubles); `solve` neither allocates nor panics,
+/// and its cost is bounded by `settings.max_iter` iterations of O(T) work plus at most
+/// `max_updates` O(N) refactorisations.
+#[derive(Debug, Clone)]
+pub struct AxisSolver<const N: usize> {
+    settings: Settings,
+    config: AxisConfig,
+    /// Class ρ (rate, velocity, position): the value of rows at a bound.
+    rho: [f64; CLASSES],
+    /// ρ of rows away from their bounds, `rho · settings.rho_inactive_ratio`.
+    rho_weak: [f64; CLASSES],
+    /// Per stage, bit c set if row c is treated as active (strong ρ).
+    strong: [u8; N],
+    table: GainTable<N>,
+    lo: [f64; CLASSES],
+    hi: [f64; CLASSES],
+    /// Primal iterate: the velocities.
+    x: [f64; N],
+    /// Slack iterate z per row class.
+    z: [[f64; N]; CLASSES],
+    /// Dual iterate y per row class (y > 0: upper bound active, y < 0: lower).
+    y: [[f64; N]; CLASSES],
+    /// Scratch: feed-forward terms of the x-step; polished velocities.
+    kappa: [f64; N],
+    /// Scratch: δy (infeasibility), polish gains and multipliers, constraint values.
+    scratch: [[f64; N]; CLASSES],
+    /// Stage treatments of the polishing solve (see [`encode`]).
+    modes: [u8; N],
+    /// Stages whose velocity a double pin further on fixes (set by the polishing solve).
+    chain: [bool; N],
+    /// Scratch of the polish check: stationarity terms along chains.
+    aux: [f64; N],
+    /// Length of the stored solution (0: cold).
+    horizon: usize,
+    info: Info,
+}
+
+impl<const N: usize> AxisSolver<N> {
+    /// A solver for `config` with `settings`, both validated here.
+    pub fn new(config: AxisConfig, settings: Settings) -> Result<Self, SetupError> {
+        if N == 0 {
+            return Err(SetupError::ZeroCapacity);
+        }
+        config.validate()?;
+        settings.validate()?;
+        let (lo, hi) = config.bounds();
+        let rho = settings.rho.as_array();
+        let s = Self {
+            settings,
+            config,
+            rho,
+            rho_weak: rho.map(|r| r * settings.rho_inactive_ratio),
+            strong: [0; N],
+            table: GainTable::zeroed(),
+            lo,
+            hi,
+            x: [0.0; N],
+            z: [[0.0; N]; CLASSES],
+            y: [[0.0; N]; CLASSES],
+            kappa: [0.0; N],
+            scratch: [[0.0; N]; CLASSES],
+            modes: [0; N],
+            chain: [false; N],
+            aux: [0.0; N],
+            horizon: 0,
+            info: Info::default(),
+        };
+        Ok(s)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AxisConfig {
+        &self.config
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The current per-class ρ (rate, velocity, position).
+    pub fn rho(&self) -> [f64; CLASSES] {
+        self.rho
+    }
+
+    /// The report of the last solve.
+    pub fn info(&self) -> &Info {
+        &self.info
+    }
+
+    /// The planned velocities v_0 … v_{T−1} of the last solve (empty before the first).
+    pub fn solution(&self) -> &[f64] {
+        &self.x[..self.horizon]
+    }
+
+    /// The dual variables of row class `class` (0 rate, 1 velocity, 2 position) of the last
+    /// solve, OSQP's sign convention: positive where the upper bound is active.
+    pub fn dual(&self, class: usize) -> &[f64] {
+        match self.y.get(class) {
+            Some(y) => &y[..self.horizon],
+            None => &[],
+        }
+    }
+
+    /// Forgets the stored solution: the next solve starts cold from x = z = y = 0.
+    pub fn cold_start(&mut self) {
+        self.horizon = 0;
+        self.x = [0.0; N];
+        self.strong = [0; N];
+        self.z = [[0.0; N]; CLASSES];
+        self.y = [[0.0; N]; CLASSES];
+    }
+
+    /// Shifts the stored solution `steps` steps forward in time, the warm start for the next
+    /// tick of a receding horizon: entry k takes entry k + steps.
+    pub fn shift(&mut self, steps: usize) {
+        if steps == 0 {
+            return;
+        }
+        if steps >= self.horizon {
+            self.cold_start();
+            return;
+        }
+        let t = self.horizon;
+        self.x.copy_within(steps..t, 0);
+        self.strong.copy_within(steps..t, 0);
+        for c in 0..CLASSES {
+            self.z[c].copy_within(steps..t, 0);
+            self.y[c].copy_within(steps..t, 0);
+        }
+        self.horizon = t - steps;
+    }
+
+    /// Changes ρ (clamped to the settings' bounds) and refactorises.
+    pub fn set_rho(&mut self, rho: [f64; CLASSES]) {
+        for (r, new) in self.rho.iter_mut().zip(rho) {
+            if new.is_finite() {
+                *r = new.clamp(self.settings.rho_min, self.settings.rho_max);
+            }
+        }
+        self.rho_weak = self.rho.map(|r| r * self.settings.rho_inactive_ratio);
+    }
+
+    /// ρ of row `c` at stage `k`.
+    #[inline(always)]
+    fn rho_at(&self, c: usize, k: usize) -> f64 {
+        if self.strong[k] & (1 << c) != 0 {
+            self.rho[c]
+        } else {
+            self.rho_weak[c]
+        }
+    }
+
+    /// Marks the rows whose slack sits on a bound as active (strong ρ); `true` if the pattern
+    /// changed.
+    fn classify_rows(&mut self) -> bool {
+        let mut changed = false;
+        for k in 0..self.horizon {
+            let mut bits = 0;
+            for c in 0..CLASSES {
+                let z = self.z[c][k];
+                if z <= self.lo[c] || z >= self.hi[c] {
+                    bits |= 1 << c;
+                }
+            }
+            changed |= bits != self.strong[k];
+            self.strong[k] = bits;
+        }
+        changed
+    }
+
+    /// Recomputes the Riccati gains for the current per-row ρ: about 20·T flops.
+    fn refactor(&mut self) {
+        let sw = StageWeights::new(&self.config, self.settings.sigma);
+        let (strong, rho, weak) = (&self.strong, self.rho, self.rho_weak);
+        self.table.build(&sw, self.horizon, |k| {
+            let bits = strong[k];
+            [0, 1, 2].map(|c| {
+                if bits & (1 << c) != 0 {
+                    rho[c]
+                } else {
+                    weak[c]
+                }
+            })
+        });
+    }
+
+    /// Solves the QP for `data`, warm-started from the stored solution (shifted by the caller),
+    /// and returns the report.
+    pub fn solve(&mut self, data: &AxisData<'_>) -> &Info {
+        self.info = Info::default();
+        if let Err(e) = data.validate(N) {
+            self.info.status = Status::InvalidInput(e);
+            return &self.info;
+        }
+        let t = data.horizon();
+        let warm = self.horizon > 0;
+        self.extend_warm_start(data, t);
+        self.horizon = t;
+
+        let mut last_polish_signature = None;
+        if warm && self.settings.polish == Polish::Eager {
+            last_polish_signature = Some(self.active_signature(t));
+            if self.try_polish(data) {
+                return &self.info;
+            }
+        }
+
+        self.classify_rows();
+        self.refactor();
+        let interval = self.settings.check_interval;
+        let mut iter = 0;
+        while iter < self.settings.max_iter {
+            iter += 1;
+            let track_dy = iter.is_multiple_of(interval);
+            self.iterate(data, track_dy);
+            if !track_dy && iter != self.settings.max_iter {
+                continue;
+            }
+            self.info.iterations = iter;
+            let res = self.residuals(data);
+            if !(res.prim.is_finite() && res.dual.is_finite()) {
+                self.cold_start();
+                self.info.status = Status::NumericalError;
+                return &self.info;
+            }
+            let converged = res.prim <= res.eps_prim && res.dual <= res.eps_dual;
+            let polish_now = match self.settings.polish {
+                Polish::Off => false,
+                Polish::AtTermination => converged,
+                Polish::Eager => {
+                    let sig = self.active_signature(t);
+                    let fresh = last_polish_signature != Some(sig);
+                    last_polish_signature = Some(sig);
+                    converged || fresh
+                }
+            };
+            if polish_now && self.try_polish(data) {
+                return &self.info;
+            }
+            if converged {
+                self.finish(data, Status::Solved, res);
+                return &self.info;
+            }
+            if track_dy && self.primal_infeasible(data) {
+                self.project(data);
+                let res = self.residuals(data);
+                self.finish(data, Status::PrimalInfeasible, res);
+                return &self.info;
+            }
+            self.adapt_rho(iter, &res);
+            if self.classify_rows() {
+                self.refactor();
+            }
+        }
+        self.info.iterations = iter;
+        self.project(data);
+        let res = self.residuals(data);
+        self.finish(data, Status::MaxIterations, res);
+        &self.info
+    }
+
+    fn finish(&mut self, data: &AxisData<'_>, status: Status, res: Residuals) {
+        self.info.status = status;
+        self.info.prim_res = res.prim;
+        self.info.dual_res = res.dual;
+        if self.info.polish == PolishStatus::NotAttempted && self.info.polish_attempts > 0 {
+            self.info.polish = PolishStatus::Failed;
+        }
+        self.info.objective = objective(&self.config, data, &self.x[..self.horizon]);
+    }
+
+    /// Makes the stored iterate cover `t` steps: entries past the stored horizon repeat the
+    /// last velocity, with z on its constraint values and y = 0.
+    fn extend_warm_start(&mut self, data: &AxisData<'_>, t: usize) {
+        let from = self.horizon.min(t);
+        if from == t {
+            return;
+        }
+        let v_last = if from == 0 { 0.0 } else { self.x[from - 1] };
+        for k in from..t {
+            self.x[k] = v_last;
+        }
+        // z on the constraint values of x (projected), y = 0, for the new entries only.
+        let (mut vprev, mut p) = (data.velocity, data.position);
+        for k in 0..t {
+            let v = self.x[k];
+            p += self.config.dt * v;
+            if k >= from {
+                let vals = [v - vprev, v, p];
+                for c in 0..CLASSES {
+                    self.z[c][k] = if from == 0 {
+                        0.0
+                    } else {
+                        vals[c].clamp(self.lo[c], self.hi[c])
+                    };
+                    self.y[c][k] = 0.0;
+                }
+            }
+            vprev = v;
+        }
+    }
+
+    /// One ADMM iteration (OSQP Algorithm 1): the x̃/z̃ step by Riccati recursion
+    /// (`update_xz_tilde`), then relaxation and the x, z and y updates fused in the rollout.
+    /// If `track_dy`, δy = y⁺ − y is kept in `scratch` for the infeasibility check.
+    fn iterate(&mut self, data: &AxisData<'_>, track_dy: bool) {
+        let t = data.horizon();
+        let w = self.config.weights;
+        let dt = self.config.dt;
+        let sigma = self.settings.sigma;
+
+        // Backward pass: feed-forward terms κ_k of the x-step for the current (z, y, x).
+        let (mut pp, mut pv) = (0.0, 0.0);
+        for k in (0..t).rev() {
+            let [inv_h, kp, _] = self.table.gains[k];
+            let (rho_a, rho_v, rho_p) = (
+                self.rho_at(RATE, k),
+                self.rho_at(VELOCITY, k),
+                self.rho_at(POSITION, k),
+            );
+            let rw = rho_a * self.z[RATE][k] - self.y[RATE][k];
+            let g =
+                w.alpha * data.object_velocity[k] + sigma * self.x[k] + rho_v * self.z[VELOCITY][k]
+                    - self.y[VELOCITY][k];
+            let h = w.beta * data.object_position[k] + rho_p * self.z[POSITION][k]
+                - self.y[POSITION][k];
+            let q_p = pp + h;
+            let r = g + rw + dt * q_p + pv;
+            let kappa = r * inv_h;
+            self.kappa[k] = kappa;
+            pp = q_p + kp * r;
+            pv = rho_a * kappa - rw;
+        }
+
+        // Forward rollout of x̃ with z̃ = A x̃ + c, then relaxation and the updates.
+        let a = self.settings.relaxation;
+        let (mut p, mut vprev) = (data.position, data.velocity);
+        for k in 0..t {
+            let [_, kp, kv] = self.table.gains[k];
+            let u = self.kappa[k] + kp * p + kv * vprev;
+            p += dt * u;
+            let z_tilde = [u - vprev, u, p];
+            vprev = u;
+            self.x[k] = a * u + (1.0 - a) * self.x[k];
+            for c in 0..CLASSES {
+                let rho = self.rho_at(c, k);
+                let z_hat = a * z_tilde[c] + (1.0 - a) * self.z[c][k];
+                let z_new = (z_hat + self.y[c][k] / rho).clamp(self.lo[c], self.hi[c]);
+                let dy = rho * (z_hat - z_new);
+                self.z[c][k] = z_new;
+                self.y[c][k] += dy;
+                if track_dy {
+                    self.scratch[c][k] = dy;
+                }
+            }
+        }
+    }
+
+    /// Primal and dual residuals of the current iterate (`check_termination`).
+    fn residuals(&mut self, data: &AxisData<'_>) -> Residuals {
+        let t = self.horizon;
+        let w = self.config.weights;
+        let dt = self.config.dt;
+        let mut prim = [0.0_f64; CLASSES];
+        let mut ax_norm = [0.0_f64; CLASSES];
+        let mut z_norm = [0.0_f64; CLASSES];
+        let (mut vprev, mut p) = (data.velocity, data.position);
+        for k in 0..t {
+            let v = self.x[k];
+            p += dt * v;
+            let vals = [v - vprev, v, p];
+            vprev = v;
+            for c in 0..CLASSES {
+                prim[c] = prim[c].max((vals[c] - self.z[c][k]).abs());
+                ax_norm[c] = ax_norm[c].max(vals[c].abs());
+                z_norm[c] = z_norm[c].max(self.z[c][k].abs());
+            }
+        }
+        // Dual: ∇f(x) + Aᵀy, by suffix sums over the position rows.
+        let c_p = w.beta - w.gamma;
+        let (mut s_px, mut s_q, mut s_y) = (0.0, 0.0, 0.0);
+        let (mut dual, mut px_norm, mut q_norm, mut aty_norm) =
+            (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+        // p holds p_T now; the sweep walks it back.
+        let mut y_rate_next = 0.0;
+        for k in (0..t).rev() {
+            // p currently holds p_{k+1}.
+            s_px += c_p * (p - data.position);
+            s_q += c_p * data.position - w.beta * data.object_position[k];
+            s_y += self.y[POSITION][k];
+            let px = w.alpha * self.x[k] + dt * s_px;
+            let q = -w.alpha * data.object_velocity[k] + dt * s_q;
+            let aty = self.y[RATE][k] - y_rate_next + self.y[VELOCITY][k] + dt * s_y;
+            y_rate_next = self.y[RATE][k];
+            dual = dual.max((px + q + aty).abs());
+            px_norm = px_norm.max(px.abs());
+            q_norm = q_norm.max(q.abs());
+            aty_norm = aty_norm.max(aty.abs());
+            p -= dt * self.x[k];
+        }
+        let eps = &self.settings;
+        let prim_all = prim.iter().fold(0.0_f64, |m, &x| m.max(x));
+        let scale_p = ax_norm
+            .iter()
+            .chain(z_norm.iter())
+            .fold(0.0_f64, |m, &x| m.max(x));
+        let scale_d = px_norm.max(q_norm).max(aty_norm);
+        let mut prim_rel = [0.0; CLASSES];
+        for c in 0..CLASSES {
+            prim_rel[c] = prim[c] / ax_norm[c].max(z_norm[c]).max(1e-12);
+        }
+        Residuals {
+            prim: prim_all,
+            dual,
+            prim_rel,
+            dual_rel: dual / scale_d.max(1e-12),
+            eps_prim: eps.eps_abs + eps.eps_rel * scale_p,
+            eps_dual: eps.eps_abs + eps.eps_rel * scale_d,
+        }
+    }
+
+    /// OSQP's primal infeasibility certificate on δy (kept in `scratch` by the last
+    /// iteration): ‖Aᵀδy‖∞ ≤ ε‖δy‖∞ and uᵀδy₊ + lᵀδy₋ < −ε‖δy‖∞, bounds shifted by the
+    /// constant parts of the rows (v_now in the first rate row, p_now in the position rows).
+    fn primal_infeasible(&self, data: &AxisData<'_>) -> bool {
+        let t = self.horizon;
+        let dt = self.config.dt;
+        let dy = &self.scratch;
+        let mut dy_norm = 0.0_f64;
+        let mut support = 0.0;
+        for k in 0..t {
+            for c in 0..CLASSES {
+                let d = dy[c][k];
+                dy_norm = dy_norm.max(d.abs());
+                let offset = match c {
+                    RATE if k == 0 => -data.velocity,
+                    POSITION => data.position,
+                    _ => 0.0,
+                };
+                let bound = if d > 0.0 {
+                    self.hi[c] - offset
+                } else {
+                    self.lo[c] - offset
+                };
+                support += bound * d;
+            }
+        }
+        if dy_norm <= 0.0 {
+            return false;
+        }
+        let eps = self.settings.eps_prim_inf * dy_norm;
+        let mut s_y = 0.0;
+        let mut next_rate = 0.0;
+        for k in (0..t).rev() {
+            s_y += dy[POSITION][k];
+            let aty = dy[RATE][k] - next_rate + dy[VELOCITY][k] + dt * s_y;
+            next_rate = dy[RATE][k];
+            if aty.abs() > eps {
+                return false;
+            }
+        }
+        support < -eps
+    }
+
+    /// OSQP's ρ update per class (`adapt_rho`): ρ_c ← ρ_c √(r_prim,c / r_dual), relative
+    /// residuals, applied when some class changes by more than the tolerance.
+    fn adapt_rho(&mut self, iter: u32, res: &Residuals) {
+        let AdaptiveRho::Balanced {
+            interval,
+            tolerance,
+            max_updates,
+        } = self.settings.adaptive_rho
+        else {
+            return;
+        };
+        if !iter.is_multiple_of(interval) || self.info.rho_updates >= max_updates {
+            return;
+        }
+        let mut new = self.rho;
+        let mut worth = false;
+        for c in 0..CLASSES {
+            let f = libm::sqrt(res.prim_rel[c].max(1e-12) / res.dual_rel.max(1e-12));
+            let r = (self.rho[c] * f).clamp(self.settings.rho_min, self.settings.rho_max);
+            if r > self.rho[c] * tolerance || r < self.rho[c] / tolerance {
+                worth = true;
+            }
+            new[c] = r;
+        }
+        if worth {
+            self.set_rho(new);
+            self.refactor();
+            self.info.rho_updates += 1;
+        }
+    }
+
+    /// OSQP's active-set guess for stage k.
+    fn stage(&self, k: usize) -> Stage {
+        guess_stage(&self.z, &self.y, &self.lo, &self.hi, k)
+    }
+
+    /// A cheap fingerprint of the active-set guess, so an unchanged guess is not re-polished.
+    fn active_signature(&self, t: usize) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for k in 0..t {
+            let code = u64::from(encode(self.stage(k)));
+            h = (h ^ code).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        h
+    }
+
+    /// Solution polishing (OSQP §5.4), refined by primal–dual active-set rounds: guess the
+    /// active set from (z, y); solve the equality-constrained problem on it exactly (Riccati
+    /// with pinned stages); recover the multipliers; if some active row has a wrong-signed
+    /// multiplier or some inactive row is violated, correct those stages and solve again, at
+    /// most `polish_rounds` times (Hintermüller, Ito & Kunisch, SIAM J. Optim. 2002). A result
+    /// is accepted only when it is primal feasible with correctly signed multipliers, both
+    /// within tolerance. On success the iterate is replaced and `info` is final.
+    fn try_polish(&mut self, data: &AxisData<'_>) -> bool {
+        let t = self.horizon;
+        for k in 0..t {
+            self.modes[k] = encode(guess_stage(&self.z, &self.y, &self.lo, &self.hi, k));
+        }
+        for _ in 0..self.settings.polish_rounds {
+            self.info.polish_attempts += 1;
+            if !self.polish_solve(data) {
+                self.repair_chains();
+                continue;
+            }
+            match self.polish_check(data) {
+                PolishCheck::Accept { viol, dual } => {
+                    self.polish_accept(data, viol, dual);
+                    return true;
+                }
+                PolishCheck::Changed => {}
+                PolishCheck::GiveUp => return false,
+            }
+        }
+        false
+    }
+
+    /// Makes the double pins of an inconsistent active set consistent: a chain must end at a
+    /// free stage, so the stage where the ramp behind a double pin changes direction is freed;
+    /// where there is none (the chain runs into another fixed velocity or back to v_now), the
+    /// double pin keeps only its velocity row.
+    fn repair_chains(&mut self) {
+        let t = self.horizon;
+        for k in 0..t {
+            let Stage::Double {
+                rate_upper,
+                velocity_upper,
+                ..
+            } = decode(self.modes[k], &self.lo, &self.hi)
+            else {
+                continue;
+            };
+            let mut freed = false;
+            for j in (0..k).rev() {
+                match decode(self.modes[j], &self.lo, &self.hi) {
+                    Stage::Free => {
+                        freed = true;
+                        break;
+                    }
+                    Stage::Pinned {
+                        class: RATE, upper, ..
+                    } if upper == rate_upper => {}
+                    Stage::Pinned { class: RATE, .. } => {
+                        self.modes[j] = 0;
+                        freed = true;
+                        break;
+                    }
+                    _ => break,
+                }
+            }
+            if !freed {
+                self.modes[k] = encode_pin(VELOCITY, velocity_upper);
+            }
+        }
+    }
+
+    /// The exact solve on the active set in `modes`: velocities into `kappa`. `false` if the
+    /// active set is inconsistent.
+    fn polish_solve(&mut self, data: &AxisData<'_>) -> bool {
+        let t = self.horizon;
+        let dt = self.config.dt;
+        let [kp, kv, kap] = &mut self.scratch;
+        let (modes, lo, hi) = (&self.modes, &self.lo, &self.hi);
+        let consistent = polish_backward(
+            &self.config,
+            data.object_velocity,
+            data.object_position,
+            data.velocity,
+            |k| decode(modes[k], lo, hi),
+            &mut kp[..t],
+            &mut kv[..t],
+            &mut kap[..t],
+            &mut self.chain[..t],
+        );
+        let (mut p, mut vprev) = (data.position, data.velocity);
+        for k in 0..t {
+            let u = kp[k] * p + kv[k] * vprev + kap[k];
+            p += dt * u;
+            vprev = u;
+            self.kappa[k] = u;
+        }
+        consistent
+    }
+
+    /// Checks the polished velocities in `kappa`: recovers the multipliers (into `scratch`)
+    /// by a backward sweep of the stationarity conditions (with a short forward solve along
+    /// each chain of a [`Stage::Double`]), and corrects `modes` where an active row's
+    /// multiplier has the wrong sign or an inactive row is violated.
+    fn polish_check(&mut self, data: &AxisData<'_>) -> PolishCheck {
+        let t = self.horizon;
+        let dt = self.config.dt;
+        let w = self.config.weights;
+        let c_p = w.beta - w.gamma;
+
+        let (mut p, mut vprev) = (data.position, data.velocity);
+        let mut scale_p = 0.0_f64;
+        for k in 0..t {
+            let u = self.kappa[k];
+            p += dt * u;
+            scale_p = scale_p.max(u.abs()).max(p.abs()).max((u - vprev).abs());
+            vprev = u;
+        }
+        let eps_prim = self.settings.eps_abs + self.settings.eps_rel * scale_p;
+
+        // Backward: g_k = ∇f_k + Δt Σ_{j≥k} y_p,j (the stationarity terms other than the rate
+        // and velocity multipliers of stages k and k + 1), then the multipliers.
+        let (mut s, mut s_y) = (0.0, 0.0);
+        let mut y_rate_next = 0.0;
+        let mut grad_norm = 0.0_f64;
+        let mut p_next = p;
+        // An open chain: (top stage, y_rate of the stage after the top).
+        let mut open: Option<(usize, f64)> = None;
+        for k in (0..t).rev() {
+            s += c_p * p_next - w.beta * data.object_position[k];
+            let grad = w.alpha * (self.kappa[k] - data.object_velocity[k]) + dt * s;
+            grad_norm = grad_norm.max(grad.abs());
+            p_next -= dt * self.kappa[k];
+            let g = grad + dt * s_y;
+            for c in 0..CLASSES {
+                self.scratch[c][k] = 0.0;
+            }
+            let stage = decode(self.modes[k], &self.lo, &self.hi);
+            if let Some((top, y_after)) = open {
+                self.aux[k] = g;
+                let bottom = !self.chain[k] || matches!(stage, Stage::Free);
+                if bottom {
+                    if !matches!(stage, Stage::Free) || !self.chain[k] {
+                        return PolishCheck::GiveUp;
+                    }
+                    // eq_j: g_j + y_r,j − y_r,j+1 (+ y_v,top at the top) = 0, y_r,bottom = 0.
+                    let mut y_r = 0.0;
+                    for j in k..top {
+                        y_r += self.aux[j];
+                        self.scratch[RATE][j + 1] = y_r;
+                    }
+                    self.scratch[VELOCITY][top] = -(self.aux[top] + y_r - y_after);
+                    open = None;
+                    y_rate_next = 0.0;
+                }
+                continue;
+            }
+            match stage {
+                Stage::Double { .. } => {
+                    self.aux[k] = g;
+                    open = Some((k, y_rate_next));
+                }
+                Stage::Pinned { class, .. } => {
+                    let base = g - y_rate_next;
+                    let y = if class == POSITION { -base / dt } else { -base };
+                    self.scratch[class][k] = y;
+                    if class == POSITION {
+                        s_y += y;
+                    }
+                    y_rate_next = self.scratch[RATE][k];
+                }
+                Stage::Free => y_rate_next = 0.0,
+            }
+        }
+        if open.is_some() {
+            // A chain back to v_now: its multipliers are not unique; let ADMM decide.
+            return PolishCheck::GiveUp;
+        }
+        let eps_dual = self.settings.eps_abs + self.settings.eps_rel * grad_norm;
+
+        // Active-set corrections, stage by stage.
+        let mut changed = false;
+        let (mut viol_max, mut dual_max) = (0.0_f64, 0.0_f64);
+        let (mut p, mut vprev) = (data.position, data.velocity);
+        for k in 0..t {
+            let u = self.kappa[k];
+            p += dt * u;
+            let vals = [u - vprev, u, p];
+            vprev = u;
+            let stage = decode(self.modes[k], &self.lo, &self.hi);
+            let active = active_rows(stage);
+            // The most violated row of this stage that is not already active.
+            let mut worst = (0.0, 0, false);
+            for c in 0..CLASSES {
+                let below = self.lo[c] - vals[c];
+                let above = vals[c] - self.hi[c];
+                let (amount, upper) = if above > below {
+                    (above, true)
+                } else {
+                    (below, false)
+                };
+                viol_max = viol_max.max(amount);
+                if amount > worst.0 && !active.iter().flatten().any(|&(ac, _)| ac == c) {
+                    worst = (amount, c, upper);
+                }
+            }
+            // Wrong-signed multipliers of the active rows (OSQP: y ≥ 0 upper, y ≤ 0 lower).
+            let mut keep = [None; 2];
+            for (slot, row) in keep.iter_mut().zip(active) {
+                if let Some((c, upper)) = row {
+                    let y = self.scratch[c][k];
+                    let wrong = (if upper { -y } else { y }) * if c == POSITION { dt } else { 1.0 };
+                    dual_max = dual_max.max(wrong.max(0.0));
+                    if wrong > eps_dual {
+                        changed = true;
+                    } else {
+                        *slot = Some((c, upper));
+                    }
+                }
+            }
+            if worst.0 > eps_prim {
+                changed = true;
+                keep = add_row(keep, (worst.1, worst.2));
+            }
+            self.modes[k] = encode_rows(keep);
+        }
+        if changed {
+            PolishCheck::Changed
+        } else {
+            PolishCheck::Accept {
+                viol: viol_max,
+                dual: dual_max,
+            }
+        }
+    }
+
+    /// Installs the polished solution: x = velocities, y = multipliers (wrong-signed ones
+    /// within tolerance clipped to zero), z = constraint values.
+    fn polish_accept(&mut self, data: &AxisData<'_>, viol: f64, dual: f64) {
+        let t = self.horizon;
+        let dt = self.config.dt;
+        let (mut vprev, mut p) = (data.velocity, data.position);
+        for k in 0..t {
+            let u = self.kappa[k];
+            self.x[k] = u;
+            p += dt * u;
+            let vals = [u - vprev, u, p];
+            vprev = u;
+            let active = active_rows(decode(self.modes[k], &self.lo, &self.hi));
+            for c in 0..CLASSES {
+                self.z[c][k] = vals[c].clamp(self.lo[c], self.hi[c]);
+                let y = self.scratch[c][k];
+                let side = active
+                    .iter()
+                    .flatten()
+                    .find(|&&(ac, _)| ac == c)
+                    .map(|&(_, up)| up);
+                self.y[c][k] = match side {
+                    Some(true) => y.max(0.0),
+                    Some(false) => y.min(0.0),
+                    None => 0.0,
+                };
+            }
+        }
+        self.info.status = Status::Solved;
+        self.info.polish = PolishStatus::Success;
+        self.info.prim_res = viol;
+        self.info.dual_res = dual;
+        self.info.objective = objective(&self.config, data, &self.x[..t]);
+    }
+
+    /// Makes the iterate executable: a rollout that keeps every rate and velocity bound
+    /// (velocity where the rate bound allows reaching it), following x as closely as they
+    /// permit. Position bounds are not enforced; their violation shows in `prim_res`.
+    fn project(&mut self, data: &AxisData<'_>) {
+        let t = self.horizon;
+        let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
+        let mut vprev = data.velocity;
+        for k in 0..t {
+            let v = self.x[k].clamp(-vmax, vmax).clamp(vprev - da, vprev + da);
+            self.x[k] = v;
+            vprev = v;
+        }
+        // Put z on the projected constraint values so the residuals describe the rollout.
+        let (mut vprev, mut p) = (data.velocity, data.position);
+        for k in 0..t {
+            let v = self.x[k];
+            p += self.config.dt * v;
+            let vals = [v - vprev, v, p];
+            vprev = v;
+            for c in 0..CLASSES {
+                self.z[c][k] = vals[c].clamp(self.lo[c], self.hi[c]);
+            }
+        }
+    }
+}
+
+/// What a polish check concluded.
+enum PolishCheck {
+    /// Feasible with correctly signed multipliers: accept.
+    Accept { viol: f64, dual: f64 },
+    /// Some stage's treatment was corrected: solve again.
+    Changed,
+    /// The active set has a structure the polish does not resolve: leave it to ADMM.
+    GiveUp,
+}
+
+/// The active rows of a stage as (class, upper) pairs.
+fn active_rows(stage: Stage) -> [Option<(usize, bool)>; 2] {
+    match stage {
+        Stage::Free => [None, None],
+        Stage::Pinned { class, upper, .. } => [Some((class, upper)), None],
+        Stage::Double {
+            rate_upper,
+            velocity_upper,
+            ..
+        } => [Some((RATE, rate_upper)), Some((VELOCITY, velocity_upper))],
+    }
+}
+
+/// Adds an active row to a stage: a rate and a velocity row make a double pin; any other
+/// combination keeps the newcomer only (one row decides the stage's velocity).
+fn add_row(rows: [Option<(usize, bool)>; 2], new: (usize, bool)) -> [Option<(usize, bool)>; 2] {
+    let other = rows.iter().flatten().find(|&&(c, _)| c != new.0).copied();
+    match other {
+        Some(o) if (o.0 == RATE && new.0 == VELOCITY) || (o.0 == VELOCITY && new.0 == RATE) => {
+            [Some(o), Some(new)]
+        }
+        _ => [Some(new), None],
+    }
+}
+
+/// Stage treatment as one byte: 0 free; 1 + 2·class + upper single; 7 + 2·rate_upper +
+/// velocity_upper double.
+fn encode(stage: Stage) -> u8 {
+    encode_rows(active_rows(stage))
+}
+
+fn encode_pin(class: usize, upper: bool) -> u8 {
+    1 + 2 * class as u8 + u8::from(upper)
+}
+
+fn encode_rows(rows: [Option<(usize, bool)>; 2]) -> u8 {
+    match rows {
+        [None, None] => 0,
+        [Some((c, up)), None] | [None, Some((c, up))] => 1 + 2 * c as u8 + u8::from(up),
+        [Some(a), Some(b)] => {
+            let (r, v) = if a.0 == RATE { (a, b) } else { (b, a) };
+            7 + 2 * u8::from(r.1) + u8::from(v.1)
+        }
+    }
+}
+
+fn decode(code: u8, lo: &[f64; CLASSES], hi: &[f64; CLASSES]) -> Stage {
+    let side = |c: usize, upper: bool| if upper { hi[c] } else { lo[c] };
+    match code {
+        0 => Stage::Free,
+        1..=6 => {
+            let class = usize::from((code - 1) / 2);
+            let upper = (code - 1) % 2 == 1;
+            Stage::Pinned {
+                class,
+                bound: side(class, upper),
+                upper,
+            }
+        }
+        _ => {
+            let bits = code.saturating_sub(7);
+            let (rate_upper, velocity_upper) = (bits & 2 != 0, bits & 1 != 0);
+            Stage::Double {
+                rate: side(RATE, rate_upper),
+                rate_upper,
+                velocity: side(VELOCITY, velocity_upper),
+                velocity_upper,
+            }
+        }
+    }
+}
+
+/// OSQP's active-set guess for stage k: a row is lower-active if z − l < −y, upper-active if
+/// u − z < y; of several, the one with the largest |y| wins. A free function over borrowed
+/// iterates, so it can run while the scratch arrays are borrowed mutably.
+fn guess_stage<const N: usize>(
+    z: &[[f64; N]; CLASSES],
+    y: &[[f64; N]; CLASSES],
+    lo: &[f64; CLASSES],
+    hi: &[f64; CLASSES],
+    k: usize,
+) -> Stage {
+    let mut best = Stage::Free;
+    let mut best_y = 0.0;
+    for c in 0..CLASSES {
+        let (zc, yc) = (z[c][k], y[c][k]);
+        let candidate = if zc - lo[c] < -yc {
+            Some((lo[c], false))
+        } else if hi[c] - zc < yc {
+            Some((hi[c], true))
+        } else {
+            None
+        };
+        if let Some((bound, upper)) = candidate
+            && yc.abs() > best_y
+        {
+            best_y = yc.abs();
+            best = Stage::Pinned {
+                class: c,
+                bound,
+                upper,
+            };
+        }
+    }
+    best
+}

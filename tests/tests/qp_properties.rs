@@ -1,0 +1,517 @@
+//! The velocity-matching QP solver and planner: infeasibility, KKT conditions checked by an
+//! independent dense evaluation, zero allocation, and bad input.
+
+use clarabel::solver::SolverStatus;
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng, rngs::StdRng};
+use softcatch_benches::clarabel_ref::{Accuracy, solve_axis};
+use softcatch_core::plan::{PlanError, PlanStatus, Planner, PlannerConfig};
+use softcatch_core::predict::Ballistic;
+use softcatch_core::qp::{
+    AxisConfig, AxisData, AxisLimits, AxisSolver, POSITION, RATE, Settings, SetupError, Status,
+    VELOCITY, Weights,
+};
+use softcatch_core::{InputError, Pose, Twist};
+use softcatch_tests::alloc::assert_no_alloc;
+use softcatch_tests::qp_cases;
+
+const CAP: usize = 512;
+
+fn solver(config: AxisConfig) -> Box<AxisSolver<CAP>> {
+    Box::new(AxisSolver::new(config, Settings::default()).unwrap())
+}
+
+fn z_axis(dt: f64) -> AxisConfig {
+    AxisConfig {
+        weights: Weights::PAPER_Z,
+        limits: AxisLimits {
+            position_min: 0.15,
+            position_max: 0.9,
+            velocity_max: 1.0,
+            acceleration_max: 6.0,
+        },
+        dt,
+    }
+}
+
+#[test]
+fn unreachable_position_box_is_infeasible_for_both_solvers() {
+    // Moving towards a bound faster than the acceleration limit can stop the EE before it:
+    // stopping distance v²/2a exceeds the room left.
+    let mut rng = StdRng::seed_from_u64(0x1f_ea51);
+    for case in 0..20 {
+        let config = z_axis(1e-3);
+        let l = config.limits;
+        let v = rng.random_range(0.6..1.0);
+        let stop = v * v / (2.0 * l.acceleration_max);
+        let room = rng.random_range(0.1..0.6) * stop;
+        let (p0, v0) = if case % 2 == 0 {
+            (l.position_max - room, v)
+        } else {
+            (l.position_min + room, -v)
+        };
+        let t = rng.random_range(200..400);
+        let vo = vec![0.0; t];
+        let po = vec![0.5; t];
+        let data = AxisData {
+            position: p0,
+            velocity: v0,
+            object_velocity: &vo,
+            object_position: &po,
+        };
+        let mut s = Box::new(
+            AxisSolver::<CAP>::new(
+                config,
+                Settings {
+                    max_iter: 4000,
+                    ..Settings::default()
+                },
+            )
+            .unwrap(),
+        );
+        let info = *s.solve(&data);
+        assert_eq!(
+            info.status,
+            Status::PrimalInfeasible,
+            "case {case}: {info:?}"
+        );
+        let r = solve_axis(&config, &data, Accuracy::Tight);
+        assert!(
+            matches!(
+                r.status,
+                SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+            ),
+            "case {case}: Clarabel {:?}",
+            r.status
+        );
+        // The returned plan is still executable: rate and velocity bounds hold.
+        let mut prev = v0;
+        for &x in s.solution() {
+            assert!(x.abs() <= l.velocity_max + 1e-12);
+            assert!((x - prev).abs() <= config.dt * l.acceleration_max + 1e-12);
+            prev = x;
+        }
+    }
+}
+
+/// The problem written densely from its definitions: A (3T × T), l, u, P, q.
+struct Dense {
+    a: DMatrix<f64>,
+    l: DVector<f64>,
+    u: DVector<f64>,
+    p: DMatrix<f64>,
+    q: DVector<f64>,
+}
+
+fn dense(config: &AxisConfig, data: &AxisData<'_>) -> Dense {
+    let t = data.horizon();
+    let dt = config.dt;
+    let w = config.weights;
+    let (lo, hi) = config.bounds();
+    let mut a = DMatrix::zeros(3 * t, t);
+    let mut l = DVector::zeros(3 * t);
+    let mut u = DVector::zeros(3 * t);
+    // p_k = p0 + Δt Σ_{j≤k} v_j: S maps v to p − p0.
+    let mut s = DMatrix::zeros(t, t);
+    for k in 0..t {
+        for j in 0..=k {
+            s[(k, j)] = dt;
+        }
+    }
+    for k in 0..t {
+        a[(k, k)] = 1.0;
+        if k > 0 {
+            a[(k, k - 1)] = -1.0;
+        }
+        let off = if k == 0 { data.velocity } else { 0.0 };
+        l[k] = lo[RATE] + off;
+        u[k] = hi[RATE] + off;
+        a[(t + k, k)] = 1.0;
+        l[t + k] = lo[VELOCITY];
+        u[t + k] = hi[VELOCITY];
+        for j in 0..t {
+            a[(2 * t + k, j)] = s[(k, j)];
+        }
+        l[2 * t + k] = lo[POSITION] - data.position;
+        u[2 * t + k] = hi[POSITION] - data.position;
+    }
+    // f(v) = ½α|v − vo|² + ½(β−γ)|p|² − β po·p, p = p0 + S v.
+    let c_p = w.beta - w.gamma;
+    let p = DMatrix::identity(t, t) * w.alpha + s.transpose() * &s * c_p;
+    let vo = DVector::from_column_slice(data.object_velocity);
+    let po = DVector::from_column_slice(data.object_position);
+    let p0 = DVector::from_element(t, data.position);
+    let q = -vo * w.alpha + s.transpose() * (p0 * c_p - po * w.beta);
+    Dense { a, l, u, p, q }
+}
+
+fn check_kkt(label: &str, config: &AxisConfig, data: &AxisData<'_>, s: &AxisSolver<CAP>) {
+    let Dense { a, l, u, p, q } = dense(config, data);
+    let t = data.horizon();
+    let x = DVector::from_column_slice(s.solution());
+    let mut y = DVector::zeros(3 * t);
+    for c in 0..3 {
+        for (k, &v) in s.dual(c).iter().enumerate() {
+            y[c * t + k] = v;
+        }
+    }
+    let ax = &a * &x;
+    // The solver's tolerances are 1e-6 absolute plus 1e-6 relative; polished solutions meet
+    // them to rounding, ADMM-only ones just inside. Check at 1e-5.
+    let tol_p = 1e-5 * (1.0 + ax.amax());
+    let stationarity = (&p * &x + &q + a.transpose() * &y).amax();
+    let scale = (&p * &x).amax().max(q.amax()).max(1.0);
+    assert!(
+        stationarity <= 1e-5 * scale,
+        "{label}: ‖Px + q + Aᵀy‖∞ = {stationarity:.2e}"
+    );
+    for i in 0..3 * t {
+        assert!(
+            ax[i] >= l[i] - tol_p && ax[i] <= u[i] + tol_p,
+            "{label}: row {i} infeasible"
+        );
+        // Complementarity with OSQP's sign convention: a multiplier that matters sits on its
+        // bound.
+        let tol_y = 1e-5 * scale;
+        if y[i] > tol_y {
+            assert!(
+                (ax[i] - u[i]).abs() <= tol_p,
+                "{label}: y_{i} > 0 off the upper bound"
+            );
+        }
+        if y[i] < -tol_y {
+            assert!(
+                (ax[i] - l[i]).abs() <= tol_p,
+                "{label}: y_{i} < 0 off the lower bound"
+            );
+        }
+    }
+}
+
+#[test]
+fn kkt_conditions_hold_at_returned_solutions() {
+    let mut rng = StdRng::seed_from_u64(0x4b4b_5401);
+    let mut checked = 0;
+    for case in 0..60 {
+        let (config, p0, v0, vo, po) = qp_cases::random_box_qp(&mut rng);
+        let data = AxisData {
+            position: p0,
+            velocity: v0,
+            object_velocity: &vo,
+            object_position: &po,
+        };
+        let mut s = Box::new(
+            AxisSolver::<CAP>::new(
+                config,
+                Settings {
+                    max_iter: 4000,
+                    ..Settings::default()
+                },
+            )
+            .unwrap(),
+        );
+        if s.solve(&data).status == Status::Solved {
+            check_kkt(&format!("random case {case}"), &config, &data, &s);
+            checked += 1;
+        }
+    }
+    assert!(checked >= 50, "{checked}");
+    // And along a warm-started catch.
+    let ball = Ballistic::free_fall(Vector3::new(0.0, 0.0, 0.8175)).unwrap();
+    let config = z_axis(1e-3);
+    let mut s = solver(config);
+    let (mut p, mut v) = (0.5, 0.0);
+    for tick in 0..150 {
+        let t = 390 - tick;
+        let vo: Vec<f64> = (0..t)
+            .map(|k| ball.state_at((tick + k) as f64 * 1e-3).velocity.z)
+            .collect();
+        let po: Vec<f64> = (0..t)
+            .map(|k| ball.state_at((tick + k + 1) as f64 * 1e-3).position.z - 0.0475)
+            .collect();
+        let data = AxisData {
+            position: p,
+            velocity: v,
+            object_velocity: &vo,
+            object_position: &po,
+        };
+        if tick > 0 {
+            s.shift(1);
+        }
+        assert!(s.solve(&data).status.is_solved());
+        if tick % 10 == 0 {
+            check_kkt(&format!("catch tick {tick}"), &config, &data, &s);
+        }
+        v = s.solution()[0];
+        p += 1e-3 * v;
+    }
+}
+
+#[test]
+fn solve_and_plan_do_not_allocate() {
+    let ball = Ballistic::free_fall(Vector3::new(0.47, -0.01, 0.8175)).unwrap();
+    let config = z_axis(1e-3);
+    let vo: Vec<f64> = (0..390)
+        .map(|k| ball.state_at(k as f64 * 1e-3).velocity.z)
+        .collect();
+    let po: Vec<f64> = (0..390)
+        .map(|k| ball.state_at((k + 1) as f64 * 1e-3).position.z)
+        .collect();
+    let data = AxisData {
+        position: 0.5,
+        velocity: 0.0,
+        object_velocity: &vo,
+        object_position: &po,
+    };
+    let mut s = solver(config);
+    // Cold (ADMM iterations, ρ updates, polish) and warm.
+    let info = assert_no_alloc("AxisSolver::solve (cold)", || *s.solve(&data));
+    assert!(info.iterations > 0);
+    assert_no_alloc("AxisSolver::solve (warm)", || s.solve(&data));
+
+    let mut planner: Box<Planner<CAP>> = Box::new(Planner::new(PlannerConfig::default()).unwrap());
+    planner.reset(UnitQuaternion::identity());
+    let mut pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+    let twist = Twist::default();
+    for tick in 0..20 {
+        let now = tick as f64 * 1e-3;
+        let plan = assert_no_alloc("Planner::plan", || {
+            *planner.plan(now, &pose, &twist, &ball, 0.0)
+        });
+        assert_eq!(plan.status, PlanStatus::Planned);
+        pose.position.z += 1e-3 * plan.velocity[2];
+    }
+}
+
+#[test]
+fn non_finite_input_is_an_error_status_never_a_panic_or_nan() {
+    let config = z_axis(1e-3);
+    let good_vo = vec![-1.0; 100];
+    let good_po = vec![0.6; 100];
+    let mut s = solver(config);
+    let ok = AxisData {
+        position: 0.5,
+        velocity: 0.0,
+        object_velocity: &good_vo,
+        object_position: &good_po,
+    };
+    assert!(s.solve(&ok).status.is_solved());
+    let before = s.solution().to_vec();
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut vo = good_vo.clone();
+        vo[37] = bad;
+        let mut po = good_po.clone();
+        po[99] = bad;
+        let cases = [
+            (
+                AxisData {
+                    position: bad,
+                    ..ok
+                },
+                "data.position",
+            ),
+            (
+                AxisData {
+                    velocity: bad,
+                    ..ok
+                },
+                "data.velocity",
+            ),
+            (
+                AxisData {
+                    object_velocity: &vo,
+                    ..ok
+                },
+                "data.object_velocity",
+            ),
+            (
+                AxisData {
+                    object_position: &po,
+                    ..ok
+                },
+                "data.object_position",
+            ),
+        ];
+        for (data, field) in cases {
+            let info = *s.solve(&data);
+            assert_eq!(
+                info.status,
+                Status::InvalidInput(InputError::NonFinite { field })
+            );
+            assert!(s.solution().iter().all(|x| x.is_finite()));
+            assert_eq!(s.solution(), &before[..], "the previous plan is kept");
+        }
+    }
+    let short = vec![0.0; 99];
+    let info = *s.solve(&AxisData {
+        object_position: &short,
+        ..ok
+    });
+    assert!(matches!(
+        info.status,
+        Status::InvalidInput(InputError::Malformed { .. })
+    ));
+    let empty: Vec<f64> = Vec::new();
+    let info = *s.solve(&AxisData {
+        object_velocity: &empty,
+        object_position: &empty,
+        ..ok
+    });
+    assert!(matches!(
+        info.status,
+        Status::InvalidInput(InputError::OutOfRange { .. })
+    ));
+
+    // The planner: NaN pose, twist, object state or time.
+    let mut planner: Box<Planner<CAP>> = Box::new(Planner::new(PlannerConfig::default()).unwrap());
+    let ball = Ballistic::free_fall(Vector3::new(0.45, 0.0, 0.8)).unwrap();
+    let pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+    let twist = Twist::default();
+    let mut bad_pose = pose;
+    bad_pose.position.y = f64::NAN;
+    let bad_twist = Twist {
+        angular: Vector3::new(0.0, f64::INFINITY, 0.0),
+        ..twist
+    };
+    for (now, p, tw, t_obj) in [
+        (f64::NAN, pose, twist, 0.0),
+        (0.0, bad_pose, twist, 0.0),
+        (0.0, pose, bad_twist, 0.0),
+        (0.0, pose, twist, f64::NAN),
+    ] {
+        let plan = *planner.plan(now, &p, &tw, &ball, t_obj);
+        assert!(
+            matches!(plan.status, PlanStatus::InvalidInput(_)),
+            "{plan:?}"
+        );
+        assert!(plan.velocity.iter().all(|v| v.is_finite()));
+    }
+    // Time running backwards is refused too.
+    assert_eq!(
+        planner.plan(0.01, &pose, &twist, &ball, 0.0).status,
+        PlanStatus::Planned
+    );
+    assert!(matches!(
+        planner.plan(0.005, &pose, &twist, &ball, 0.0).status,
+        PlanStatus::InvalidInput(InputError::OutOfRange { field: "now", .. })
+    ));
+    // A NaN object state cannot even be built.
+    assert!(Ballistic::free_fall(Vector3::new(f64::NAN, 0.0, 1.0)).is_err());
+}
+
+#[test]
+fn setup_errors_name_the_field() {
+    let good = z_axis(1e-3);
+    let nonconvex = AxisConfig {
+        weights: Weights {
+            gamma: 1.5,
+            ..Weights::PAPER_Z
+        },
+        ..good
+    };
+    assert_eq!(
+        AxisSolver::<CAP>::new(nonconvex, Settings::default()).map(|_| ()),
+        Err(SetupError::NonConvex {
+            gamma: 1.5,
+            beta: 1.0
+        })
+    );
+    let e = AxisSolver::<CAP>::new(
+        AxisConfig {
+            weights: Weights {
+                alpha: 0.0,
+                ..Weights::PAPER_Z
+            },
+            ..good
+        },
+        Settings::default(),
+    )
+    .map(|_| ())
+    .unwrap_err();
+    assert_eq!(e.to_string(), "`weights.alpha` must be > 0, got 0");
+    let e = AxisSolver::<CAP>::new(AxisConfig { dt: -1e-3, ..good }, Settings::default())
+        .map(|_| ())
+        .unwrap_err();
+    assert!(e.to_string().contains("`dt`"), "{e}");
+    let e = AxisSolver::<CAP>::new(
+        good,
+        Settings {
+            relaxation: 2.5,
+            ..Settings::default()
+        },
+    )
+    .map(|_| ())
+    .unwrap_err();
+    assert!(e.to_string().contains("settings.relaxation"), "{e}");
+    // Through the planner, the axis is named too.
+    let cfg = PlannerConfig {
+        weights_vertical: Weights {
+            gamma: 2.0,
+            ..Weights::PAPER_Z
+        },
+        ..PlannerConfig::default()
+    };
+    let e = Planner::<CAP>::new(cfg).map(|_| ()).unwrap_err();
+    assert!(matches!(
+        e,
+        PlanError::Axis {
+            axis: "z",
+            error: SetupError::NonConvex { .. }
+        }
+    ));
+    assert!(e.to_string().starts_with("axis z:"), "{e}");
+    let cfg = PlannerConfig {
+        workspace_min: [0.9, -0.4, 0.15],
+        ..PlannerConfig::default()
+    };
+    let e = Planner::<CAP>::new(cfg).map(|_| ()).unwrap_err();
+    assert!(e.to_string().contains("axis x"), "{e}");
+}
+
+#[test]
+fn planner_finds_the_catching_point_and_shrinks_the_horizon() {
+    let mut planner: Box<Planner<CAP>> = Box::new(Planner::new(PlannerConfig::default()).unwrap());
+    planner.reset(UnitQuaternion::identity());
+    let release = Vector3::new(0.45, 0.0, 0.5 + 0.27 + 0.0475);
+    let ball = Ballistic::free_fall(release).unwrap();
+    let mut pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+    let mut twist = Twist::default();
+    let mut last_horizon = usize::MAX;
+    let mut first_cp = None;
+    for tick in 0..400 {
+        let now = tick as f64 * 1e-3;
+        if ball.state_at(now).position.z - 0.0475 <= pose.position.z {
+            // The real contact: within a few ms of the first plan's prediction.
+            let cp: softcatch_core::plan::CatchingPoint = first_cp.unwrap();
+            assert!(
+                (now - cp.time).abs() <= 3e-3,
+                "contact at {now}, predicted {}",
+                cp.time
+            );
+            return;
+        }
+        let plan = *planner.plan(now, &pose, &twist, &ball, 0.0);
+        assert_eq!(plan.status, PlanStatus::Planned);
+        // Horizon: to the floor, ⌈t/Δt⌉, shrinking by one per tick.
+        let t_floor = ((2.0 * (release.z - 0.0475) / 9.81).sqrt() - now) / 1e-3;
+        assert_eq!(plan.horizon, t_floor.ceil() as usize);
+        assert!(plan.horizon < last_horizon);
+        last_horizon = plan.horizon;
+        let cp = plan.catching_point.expect("the plan meets the ball");
+        if first_cp.is_none() {
+            first_cp = Some(cp);
+        }
+        // At the catching point the plate is at the ball's lowest point.
+        let ball_bottom = ball.state_at(cp.time).position.z - 0.0475;
+        assert!(cp.position.z >= ball_bottom - 1e-9);
+        assert!((cp.position.z - ball_bottom).abs() < 0.02);
+        assert!(
+            cp.relative_velocity().z > 0.0,
+            "the plate closes on the ball"
+        );
+        let v = Vector3::new(plan.velocity[0], plan.velocity[1], plan.velocity[2]);
+        pose.position += v * 1e-3;
+        twist.linear = v;
+    }
+    panic!("no contact within 0.4 s");
+}
