@@ -1,0 +1,272 @@
+//! Physics of the simulated fixture against closed-form expectations: energy of the free arm,
+//! ballistic flight, restitution of a bounce and the sensor reading of a resting ball.
+
+use nalgebra::Vector3;
+use softcatch_core::Vector7;
+use softcatch_core::limits::{CONTROL_PERIOD, RobotLimits};
+use softcatch_core::predict::GRAVITY;
+use softcatch_fixtures::ball::{BallState, ContactParams};
+use softcatch_fixtures::scenario::JointHold;
+use softcatch_fixtures::sensor::SensorParams;
+use softcatch_fixtures::{Plant, PlantConfig, RunStatus};
+
+/// A ball far from the plate, so that it plays no part.
+fn ball_out_of_the_way() -> BallState {
+    BallState {
+        position: Vector3::new(-3.0, -3.0, 100.0),
+        ..BallState::default()
+    }
+}
+
+/// Limits so wide that a freely swinging arm never trips them.
+fn no_limits() -> RobotLimits {
+    let mut l = RobotLimits::PANDA;
+    l.joint.q_min = [-1e3; 7];
+    l.joint.q_max = [1e3; 7];
+    l.joint.dq_max = [1e3; 7];
+    l
+}
+
+fn noiseless() -> SensorParams {
+    SensorParams {
+        force_noise: 0.0,
+        torque_noise: 0.0,
+        ..SensorParams::default()
+    }
+}
+
+/// Mechanical energy of the plant's arm, J: kinetic, plus potential when gravity acts
+/// uncompensated (with the robot's compensation the arm moves as if weightless).
+fn arm_energy(plant: &Plant) -> f64 {
+    let model = plant.plant_model();
+    let s = &plant.observation().robot;
+    let kin = model.kinematics(&s.q);
+    let potential = if plant.config().gravity_compensation {
+        0.0
+    } else {
+        model.potential_energy(&kin, &GRAVITY)
+    };
+    model.kinetic_energy(&kin, &s.dq) + potential
+}
+
+/// Relative energy excursion `(max E − min E) / peak kinetic energy` over 2 s of the
+/// unactuated, frictionless arm with `substeps` physics steps per tick.
+fn energy_drift(gravity_compensation: bool, dq0: Vector7, substeps: u32) -> (f64, f64) {
+    let config = PlantConfig {
+        gravity_compensation,
+        substeps,
+        limits: no_limits(),
+        ball0: ball_out_of_the_way(),
+        dq0,
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(config).unwrap();
+    let e0 = arm_energy(&plant);
+    let (mut e_min, mut e_max, mut ke_max) = (e0, e0, 0.0_f64);
+    let zero = Vector7::zeros();
+    for _ in 0..2000 {
+        let obs = plant.step(Some(&zero));
+        assert_eq!(obs.status, RunStatus::Running);
+        let e = arm_energy(&plant);
+        e_min = e_min.min(e);
+        e_max = e_max.max(e);
+        let model = plant.plant_model();
+        let s = &plant.observation().robot;
+        ke_max = ke_max.max(model.kinetic_energy(&model.kinematics(&s.q), &s.dq));
+    }
+    ((e_max - e_min) / ke_max, ke_max)
+}
+
+/// Drift bound of the arm floating under the robot's gravity compensation with zero command
+/// (what a Panda does when the controller sends nothing), at catching speeds, 10 kHz.
+const FLOATING_DRIFT_BOUND: f64 = 1e-3;
+/// Drift bound of the arm falling freely under gravity (no compensation), 10 kHz: joint speeds
+/// reach several rad/s, far beyond what the robot allows, so the first-order error shows.
+const FALLING_DRIFT_BOUND: f64 = 2e-2;
+
+#[test]
+fn unactuated_arm_conserves_energy() {
+    let dq0 = Vector7::from([0.5, -0.3, 0.4, 0.2, -0.6, 0.5, 1.0]);
+    let (floating, ke) = energy_drift(true, dq0, 10);
+    println!("floating arm, 10 kHz: relative drift {floating:.3e} (peak KE {ke:.3} J)");
+    assert!(ke > 0.2, "the arm must actually move: {ke}");
+    assert!(floating < FLOATING_DRIFT_BOUND, "{floating:.3e}");
+    let (falling, ke) = energy_drift(false, dq0, 10);
+    println!("falling arm, 10 kHz: relative drift {falling:.3e} (peak KE {ke:.3} J)");
+    assert!(ke > 5.0, "the arm must actually fall: {ke}");
+    assert!(falling < FALLING_DRIFT_BOUND, "{falling:.3e}");
+    // First order: ten times finer steps, about ten times less drift.
+    let (fine, _) = energy_drift(false, dq0, 100);
+    println!("falling arm, 100 kHz: relative drift {fine:.3e}");
+    assert!(fine < falling / 5.0, "{fine:.3e} vs {falling:.3e}");
+}
+
+#[test]
+fn ball_free_fall_matches_the_analytic_solution() {
+    let p0 = Vector3::new(1.5, 0.5, 3.0);
+    let v0 = Vector3::new(0.4, -0.2, 1.0);
+    let config = PlantConfig {
+        clamp_arm: true,
+        ball0: BallState {
+            position: p0,
+            velocity: v0,
+            ..BallState::default()
+        },
+        ..PlantConfig::default()
+    };
+    let substeps = config.substeps;
+    let dt = CONTROL_PERIOD / f64::from(substeps);
+    let mut plant = Plant::new(config).unwrap();
+    for tick in 1..=500 {
+        let obs = plant.step(Some(&Vector7::zeros()));
+        let t = tick as f64 * CONTROL_PERIOD;
+        let analytic_p = p0 + v0 * t + GRAVITY * (0.5 * t * t);
+        let analytic_v = v0 + GRAVITY * t;
+        let ball = &obs.truth.ball;
+        assert!((ball.velocity - analytic_v).norm() < 1e-12);
+        // Semi-implicit Euler under constant acceleration leads by exactly ½·g·dt·t.
+        let expected_lead = GRAVITY * (0.5 * dt * t);
+        let err = ball.position - analytic_p;
+        assert!((err - expected_lead).norm() < 1e-11, "t = {t}: {err}");
+        assert!(!obs.truth.in_contact);
+    }
+}
+
+/// A bounce measured on the clamped plate.
+#[derive(Debug)]
+struct Bounce {
+    /// Normal speed where contact begins (ball bottom at the plate top), m/s.
+    approach: f64,
+    /// Normal speed where contact ends, m/s.
+    rebound: f64,
+    /// Contact duration, s (tick resolution).
+    duration: f64,
+}
+
+/// Drops the ball from `height` (bottom above the plate top) onto the clamped plate. Speeds
+/// at the contact height are recovered from the last free-flight samples by energy
+/// conservation, so the 1 ms sampling does not bias them.
+fn bounce(restitution: f64, height: f64) -> Bounce {
+    let defaults = PlantConfig::default();
+    let plate = Plant::new(defaults)
+        .unwrap()
+        .observation()
+        .robot
+        .ee_pose
+        .position;
+    let r = defaults.ball.radius;
+    let config = PlantConfig {
+        clamp_arm: true,
+        sensor: noiseless(),
+        contact: ContactParams {
+            restitution,
+            ..ContactParams::default()
+        },
+        ball0: BallState {
+            position: plate + Vector3::new(0.0, 0.0, r + height),
+            ..BallState::default()
+        },
+        ..defaults
+    };
+    let g = -GRAVITY.z;
+    let contact_z = plate.z + r;
+    let speed_at_contact =
+        |b: &BallState| (b.velocity.z.powi(2) + 2.0 * g * (b.position.z - contact_z)).sqrt();
+    let mut plant = Plant::new(config).unwrap();
+    let mut before = plant.observation().truth.ball;
+    let (mut approach, mut ticks) = (None, 0);
+    for _ in 0..1500 {
+        let obs = plant.step(Some(&Vector7::zeros()));
+        if obs.truth.in_contact {
+            approach.get_or_insert(speed_at_contact(&before));
+            ticks += 1;
+        } else if let Some(approach) = approach {
+            return Bounce {
+                approach,
+                rebound: speed_at_contact(&obs.truth.ball),
+                duration: f64::from(ticks) * CONTROL_PERIOD,
+            };
+        } else {
+            before = obs.truth.ball;
+        }
+    }
+    panic!("no bounce");
+}
+
+#[test]
+fn bounce_on_a_fixed_plate_has_the_configured_restitution() {
+    // The contact law's e is exact without external forces (see softcatch_fixtures::ball);
+    // gravity acting during the contact slows the rebound a little, less so for faster,
+    // shorter impacts. So: measured slightly below e, and closer to it from higher up.
+    for e in [0.3, 0.5, 0.8] {
+        let low = bounce(e, 0.27);
+        let high = bounce(e, 2.0);
+        let (m_low, m_high) = (low.rebound / low.approach, high.rebound / high.approach);
+        println!(
+            "restitution configured {e}: measured {m_low:.4} from 0.27 m (v_in {:.2} m/s, \
+             contact {:.0} ms), {m_high:.4} from 2 m (v_in {:.2} m/s, contact {:.0} ms)",
+            low.approach,
+            low.duration * 1e3,
+            high.approach,
+            high.duration * 1e3
+        );
+        assert!(m_low < e && m_low > e - 0.04, "e = {e}: {m_low}");
+        assert!(m_high < e && m_high > e - 0.012, "e = {e}: {m_high}");
+        assert!(e - m_high < e - m_low);
+    }
+}
+
+#[test]
+fn ball_resting_on_the_plate_reads_its_weight() {
+    let defaults = PlantConfig::default();
+    let start = Plant::new(defaults).unwrap().observation().robot.ee_pose;
+    let ball = defaults.ball;
+    let weight = ball.mass * -GRAVITY.z;
+    // The sensor is tared at the start, so the ball starts 2 mm above the plate and settles.
+    let offset = start.orientation * Vector3::new(0.03, -0.05, 0.0);
+    let ball0 = BallState {
+        position: start.position + offset + Vector3::new(0.0, 0.0, ball.radius + 0.002),
+        ..BallState::default()
+    };
+    // Clamped plate: exact statics. Arm held by a joint impedance: the plate sags and rings a
+    // little under the load, and the sensor sees the plate's inertial load too. The clamped
+    // torque tolerance covers the 1e-4 rad tilt: 5e-4 N of the weight acts along the plate.
+    for (clamp, force_tol, torque_tol) in [(true, 1e-6, 2e-5), (false, 2e-3, 1e-3)] {
+        let config = PlantConfig {
+            clamp_arm: clamp,
+            sensor: noiseless(),
+            ball0,
+            ..defaults
+        };
+        let mut plant = Plant::new(config).unwrap();
+        let mut hold = JointHold::new(config.q0, config.limits);
+        let (mut fz_sum, mut n, mut torque_error) = (0.0, 0.0, 0.0_f64);
+        for tick in 0..800 {
+            let s = plant.observation().robot;
+            let tau = hold.command(&s.q, &s.dq);
+            let obs = plant.step(Some(&tau));
+            assert_eq!(obs.status, RunStatus::Running);
+            if tick < 600 {
+                continue;
+            }
+            assert!(obs.truth.in_contact);
+            fz_sum += obs.wrench.force.z;
+            n += 1.0;
+            // Lever from the sensing origin to the contact point in the sensor frame: where
+            // the ball is on the plate (it rolls slowly, the plate being level only to 1e-4
+            // rad) and the plate's thickness; the torque is r × (0, 0, −W).
+            let pose = &obs.truth.ee_pose;
+            let on_plate = pose.orientation.inverse() * (obs.truth.ball.position - pose.position);
+            let r = Vector3::new(on_plate.x, on_plate.y, defaults.tool.plate_thickness);
+            let expected = r.cross(&Vector3::new(0.0, 0.0, -weight));
+            torque_error = torque_error.max((obs.wrench.torque - expected).norm());
+        }
+        let fz = fz_sum / n;
+        println!(
+            "clamped {clamp}: mean F_z {fz:.6} N (−m·g = {:.6}), worst torque error {torque_error:.2e} Nm",
+            -weight
+        );
+        assert!((fz + weight).abs() < force_tol * weight, "{fz}");
+        assert!(torque_error < torque_tol, "{torque_error:.3e}");
+    }
+}
