@@ -118,43 +118,42 @@ fn joint_velocity_limit_stops() {
     assert_eq!(status, RunStatus::Running);
 }
 
+/// The standard drop with libfranka's example thresholds on the joints or on the EE wrench,
+/// the other check disarmed.
+fn drop_with_example_thresholds(on_joints: bool) -> (RunStatus, Option<usize>) {
+    let mut collision = CollisionThresholds::default();
+    if on_joints {
+        collision.cartesian = [1e6; 6];
+    } else {
+        collision.joint_torque = [1e6; 7];
+    }
+    held_drop(
+        PlantConfig {
+            collision,
+            ..PlantConfig::default()
+        },
+        800,
+    )
+}
+
 #[test]
 fn collision_thresholds_stop_an_impact() {
-    let examples = CollisionThresholds::default();
-    let huge = CollisionThresholds {
-        joint_torque: [1e6; 7],
-        cartesian: [1e6; 6],
-    };
-    let joint_only = PlantConfig {
-        collision: CollisionThresholds {
-            cartesian: huge.cartesian,
-            ..examples
-        },
-        ..PlantConfig::default()
-    };
-    let (status, stop) = held_drop(joint_only, 800);
+    // Not before the ball arrives: 0.27 m of free fall takes 235 ms.
+    let (status, stop) = drop_with_example_thresholds(true);
     assert!(
         matches!(status, RunStatus::Stopped(StopReason::JointCollision { value, threshold, .. }) if value.abs() > threshold),
         "{status:?}"
     );
-    // Not before the ball arrives: 0.27 m of free fall takes 235 ms.
     assert!(stop.unwrap() > 230, "{stop:?}");
-    let cartesian_only = PlantConfig {
-        collision: CollisionThresholds {
-            joint_torque: huge.joint_torque,
-            ..examples
-        },
-        ..PlantConfig::default()
-    };
-    let (status, stop) = held_drop(cartesian_only, 800);
+    let (status, stop) = drop_with_example_thresholds(false);
     assert!(
         matches!(
             status,
-            RunStatus::Stopped(StopReason::CartesianCollision { axis: 2, .. })
+            RunStatus::Stopped(StopReason::CartesianCollision { axis: 2, value, threshold }) if value.abs() > threshold
         ),
         "{status:?}"
     );
-    assert!(stop.unwrap() > 230);
+    assert!(stop.unwrap() > 230, "{stop:?}");
 }
 
 #[test]
