@@ -270,3 +270,103 @@ fn ball_resting_on_the_plate_reads_its_weight() {
         assert!(torque_error < torque_tol, "{torque_error:.3e}");
     }
 }
+
+#[test]
+fn sliding_ball_starts_rolling_at_five_sevenths_of_its_speed() {
+    // Coulomb friction on a solid sphere launched sliding without spin: it slides for
+    // 2·v0/(7·μ·g), then rolls at v0/(1 + 2/5) = 5/7·v0 (the contact-point slip vanishes).
+    let defaults = PlantConfig::default();
+    let pose = Plant::new(defaults).unwrap().observation().robot.ee_pose;
+    let c = defaults.contact;
+    let ball = defaults.ball;
+    let depth = (ball.mass * -GRAVITY.z / c.stiffness).powf(1.0 / c.exponent);
+    let along = pose.orientation * Vector3::x();
+    let normal = pose.orientation * Vector3::z();
+    let v0 = 0.5;
+    let config = PlantConfig {
+        clamp_arm: true,
+        ball0: BallState {
+            position: pose.position - along * 0.05 + normal * (ball.radius - depth),
+            velocity: along * v0,
+            ..BallState::default()
+        },
+        ..defaults
+    };
+    let mut plant = Plant::new(config).unwrap();
+    for _ in 0..100 {
+        assert_eq!(
+            plant.step(Some(&Vector7::zeros())).status,
+            RunStatus::Running
+        );
+    }
+    let b = plant.observation().truth.ball;
+    let speed = b.velocity.dot(&along);
+    let slip = b.velocity + b.angular_velocity.cross(&(-normal * ball.radius));
+    println!(
+        "sliding ball: rolls at {speed:.5} m/s (5/7·v0 = {:.5}), slip {:.1e} m/s",
+        v0 * 5.0 / 7.0,
+        slip.norm()
+    );
+    assert!((speed - v0 * 5.0 / 7.0).abs() < 1e-3, "{speed}");
+    assert!(slip.norm() < 1e-4, "{slip}");
+}
+
+#[test]
+fn a_dropped_ball_ends_the_run_on_the_floor() {
+    let defaults = PlantConfig::default();
+    let config = PlantConfig {
+        ball0: BallState {
+            position: Vector3::new(-0.6, 0.3, 0.8),
+            ..BallState::default()
+        },
+        ..defaults
+    };
+    let mut plant = Plant::new(config).unwrap();
+    let mut hold = JointHold::new(config.q0, config.limits);
+    // Bottom from 0.7525 m to the floor: t = √(2·0.7525/g) ≈ 392 ms.
+    let t_floor = (2.0 * (0.8 - defaults.ball.radius) / -GRAVITY.z).sqrt();
+    let mut ended = None;
+    for tick in 1..=1000 {
+        let s = plant.observation().robot;
+        let tau = hold.command(&s.q, &s.dq);
+        if plant.step(Some(&tau)).status == RunStatus::BallOnFloor {
+            ended = Some(tick as f64 * CONTROL_PERIOD);
+            break;
+        }
+    }
+    let ended = ended.expect("the ball must reach the floor");
+    assert!((ended - t_floor).abs() <= 1.5e-3, "{ended} vs {t_floor}");
+    // The run stays ended.
+    assert_eq!(
+        plant.step(Some(&Vector7::zeros())).status,
+        RunStatus::BallOnFloor
+    );
+}
+
+#[test]
+fn joint_friction_dissipates_and_shows_in_tau_j() {
+    let friction = softcatch_fixtures::plant::JointFriction {
+        viscous: [2.0; 7],
+        ..Default::default()
+    };
+    let dq0 = Vector7::from([0.3, -0.2, 0.3, 0.2, -0.4, 0.4, 0.6]);
+    let config = PlantConfig {
+        friction,
+        dq0,
+        ball0: ball_out_of_the_way(),
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(config).unwrap();
+    let mut last = arm_energy(&plant);
+    let e0 = last;
+    for _ in 0..300 {
+        let obs = *plant.step(Some(&Vector7::zeros()));
+        let e = arm_energy(&plant);
+        assert!(e <= last + 1e-12, "friction never adds energy");
+        last = e;
+        // Zero command: the link-side torque is gravity compensation minus friction.
+        let expected = obs.truth.tau_motor - obs.robot.dq * 2.0;
+        assert!((obs.robot.tau_j - expected).amax() < 1e-12);
+    }
+    assert!(last < 0.5 * e0, "{last} vs {e0}");
+}
