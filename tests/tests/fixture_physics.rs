@@ -370,3 +370,53 @@ fn joint_friction_dissipates_and_shows_in_tau_j() {
     }
     assert!(last < 0.5 * e0, "{last} vs {e0}");
 }
+
+#[test]
+fn sensor_reads_the_plates_inertial_load() {
+    // No ball; the arm moves to a new posture. The sensor must read the plate's weight and
+    // inertia, m_p·(g − a), minus the weight it was tared with; a is the acceleration of the
+    // plate's centre over the tick, from the change of its velocity (the command, and so the
+    // acceleration, steps at every tick: second differences of positions would straddle it).
+    let defaults = PlantConfig::default();
+    let config = PlantConfig {
+        sensor: noiseless(),
+        ball0: ball_out_of_the_way(),
+        ..defaults
+    };
+    let mut plant = Plant::new(config).unwrap();
+    let mut target = config.q0;
+    target[0] += 0.05;
+    target[1] += 0.05;
+    target[3] -= 0.05;
+    let mut hold = JointHold::new(target, config.limits);
+    let tool = defaults.tool;
+    let com_in_ee = Vector3::new(0.0, 0.0, -tool.plate_thickness / 2.0);
+    let mut samples = Vec::new();
+    for _ in 0..400 {
+        let s = plant.observation().robot;
+        let tau = hold.command(&s.q, &s.dq);
+        let obs = *plant.step(Some(&tau));
+        assert_eq!(obs.status, RunStatus::Running);
+        let (pose, twist) = (obs.truth.ee_pose, obs.truth.ee_twist);
+        let v_com = twist.linear + twist.angular.cross(&(pose.orientation * com_in_ee));
+        samples.push((pose, v_com, obs.truth.sensor_wrench));
+    }
+    let start_rotation = Plant::new(config)
+        .unwrap()
+        .observation()
+        .robot
+        .ee_pose
+        .orientation;
+    let bias = start_rotation.inverse() * (GRAVITY * tool.plate_mass);
+    let (mut worst, mut largest) = (0.0_f64, 0.0_f64);
+    for k in 1..samples.len() {
+        let a = (samples[k].1 - samples[k - 1].1) / CONTROL_PERIOD;
+        let (pose, _, reading) = samples[k];
+        let expected = pose.orientation.inverse() * ((GRAVITY - a) * tool.plate_mass) - bias;
+        worst = worst.max((reading.force - expected).norm());
+        largest = largest.max(expected.norm());
+    }
+    println!("plate inertial load: largest {largest:.3} N, worst deviation {worst:.2e} N");
+    assert!(largest > 0.5, "the plate must accelerate: {largest}");
+    assert!(worst < 1e-3 * largest, "{worst:.3e}");
+}
