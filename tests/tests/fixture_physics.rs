@@ -229,9 +229,9 @@ fn ball_resting_on_the_plate_reads_its_weight() {
         ..BallState::default()
     };
     // Clamped plate: exact statics. Arm held by a joint impedance: the plate sags and rings a
-    // little under the load, and the sensor sees the plate's inertial load too. The clamped
-    // torque tolerance covers the 1e-4 rad tilt: 5e-4 N of the weight acts along the plate.
-    for (clamp, force_tol, torque_tol) in [(true, 1e-6, 2e-5), (false, 2e-3, 1e-3)] {
+    // little under the load (the ball then rolls downhill), and the sensor sees the plate's
+    // inertial load too.
+    for (clamp, force_tol, torque_tol) in [(true, 1e-9, 1e-9), (false, 2e-3, 1e-3)] {
         let config = PlantConfig {
             clamp_arm: clamp,
             sensor: noiseless(),
@@ -253,8 +253,7 @@ fn ball_resting_on_the_plate_reads_its_weight() {
             fz_sum += obs.wrench.force.z;
             n += 1.0;
             // Lever from the sensing origin to the contact point in the sensor frame: where
-            // the ball is on the plate (it rolls slowly, the plate being level only to 1e-4
-            // rad) and the plate's thickness; the torque is r × (0, 0, −W).
+            // the ball is on the plate and the plate's thickness; the torque is r × (0, 0, −W).
             let pose = &obs.truth.ee_pose;
             let on_plate = pose.orientation.inverse() * (obs.truth.ball.position - pose.position);
             let r = Vector3::new(on_plate.x, on_plate.y, defaults.tool.plate_thickness);
@@ -307,8 +306,8 @@ fn sliding_ball_starts_rolling_at_five_sevenths_of_its_speed() {
         v0 * 5.0 / 7.0,
         slip.norm()
     );
-    assert!((speed - v0 * 5.0 / 7.0).abs() < 1e-3, "{speed}");
-    assert!(slip.norm() < 1e-4, "{slip}");
+    assert!((speed - v0 * 5.0 / 7.0).abs() < 1e-5, "{speed}");
+    assert!(slip.norm() < 1e-9, "{slip}");
 }
 
 #[test]
