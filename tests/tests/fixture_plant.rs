@@ -96,6 +96,7 @@ fn bad_parameters_name_their_field() {
     let d = PlantConfig::default();
     let field = |c: PlantConfig| Plant::new(c).unwrap_err().field();
     assert_eq!(field(PlantConfig { substeps: 0, ..d }), "substeps");
+    assert_eq!(field(PlantConfig { substeps: 5, ..d }), "substeps"); // 5 kHz is too coarse
     assert_eq!(
         field(PlantConfig {
             ball: BallParams {
