@@ -335,11 +335,10 @@ fn a_dropped_ball_ends_the_run_on_the_floor() {
     }
     let ended = ended.expect("the ball must reach the floor");
     assert!((ended - t_floor).abs() <= 1.5e-3, "{ended} vs {t_floor}");
-    // The run stays ended.
-    assert_eq!(
-        plant.step(Some(&Vector7::zeros())).status,
-        RunStatus::BallOnFloor
-    );
+    // The run is over: further steps change nothing.
+    let last = *plant.observation();
+    assert_eq!(last.status, RunStatus::BallOnFloor);
+    assert_eq!(*plant.step(Some(&Vector7::zeros())), last);
 }
 
 #[test]
