@@ -1,6 +1,7 @@
 //! Wall time of simulated catching runs on the fixture: 1.5 s of simulated time, 1 kHz control
 //! (a joint-impedance hold, the cheapest controller, so the figure is the plant's), 10 kHz
-//! physics, the ball dropped 0.27 m onto the plate. Prints median and worst over the runs.
+//! physics, the ball dropped 0.27 m onto the plate. Prints median and worst wall time per run
+//! over the runs, and the same figures for a single tick.
 //!
 //! `cargo run --release -p softcatch-benches --bin fixture-speed [runs]`
 
@@ -22,6 +23,7 @@ fn main() {
         .unwrap_or(30);
     let ticks = (SIMULATED * 1000.0).round() as usize;
     let mut wall = Vec::with_capacity(runs);
+    let mut tick_us = Vec::with_capacity(runs * ticks);
     let mut contact_ticks = 0;
     for seed in 0..runs as u64 {
         let config = PlantConfig {
@@ -35,7 +37,9 @@ fn main() {
         for _ in 0..ticks {
             let s = plant.observation().robot;
             let tau = hold.command(&s.q, &s.dq);
+            let t0 = Instant::now();
             let obs = plant.step(Some(&tau));
+            tick_us.push(t0.elapsed().as_secs_f64() * 1e6);
             contact_ticks += usize::from(obs.truth.in_contact);
             if obs.status != RunStatus::Running {
                 eprintln!("run {seed} ended early: {:?}", obs.status);
@@ -56,5 +60,10 @@ fn main() {
         s.min * 1e3,
         TARGET * 1e3,
         if s.max <= TARGET { "met" } else { "MISSED" }
+    );
+    let t = Summary::of(&tick_us).expect("at least one tick");
+    println!(
+        "one Plant::step (1 ms tick): median {:.1} µs, p99 {:.1} µs, worst {:.1} µs",
+        t.median, t.p99, t.max
     );
 }
