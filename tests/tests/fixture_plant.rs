@@ -45,6 +45,10 @@ fn robot_state_is_consistent_and_time_advances() {
         // Without mismatch the controller's EE twist is the plant's.
         assert!((o.robot.ee_twist().linear - o.truth.ee_twist.linear).norm() < 1e-12);
     }
+    // Without mismatch the robot's external-torque estimate is the true contact torque.
+    for o in &obs {
+        assert!((o.tau_ext_hat - o.truth.tau_ext).amax() < 1e-9);
+    }
     // The ball arrives on the plate, and the sensor sees it.
     let hit = obs.iter().position(|o| o.truth.in_contact).unwrap();
     assert!((230..250).contains(&hit), "{hit}");
