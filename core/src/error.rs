@@ -11,7 +11,8 @@
 //!   to a safe hold) rather than propagating them.
 //!
 //! [`InputError`] is the shared vocabulary for bad values; each module's own error type wraps it
-//! and adds what only that module can detect.
+//! and adds what only that module can detect. The checks [`finite`], [`all_finite`],
+//! [`positive`] and [`in_range`] build it, here and in the host-side crates.
 
 use core::fmt;
 
@@ -88,7 +89,7 @@ impl fmt::Display for InputError {
 impl core::error::Error for InputError {}
 
 /// `Ok(x)` if `x` is finite.
-pub(crate) fn finite(field: &'static str, x: f64) -> Result<f64, InputError> {
+pub fn finite(field: &'static str, x: f64) -> Result<f64, InputError> {
     if x.is_finite() {
         Ok(x)
     } else {
@@ -109,7 +110,7 @@ pub(crate) fn all_finite<'a>(
 }
 
 /// `Ok(x)` if `x` is finite and strictly positive.
-pub(crate) fn positive(field: &'static str, x: f64) -> Result<f64, InputError> {
+pub fn positive(field: &'static str, x: f64) -> Result<f64, InputError> {
     finite(field, x)?;
     if x > 0.0 {
         Ok(x)
@@ -119,7 +120,7 @@ pub(crate) fn positive(field: &'static str, x: f64) -> Result<f64, InputError> {
 }
 
 /// `Ok(x)` if `x` is finite and `min ≤ x ≤ max`.
-pub(crate) fn in_range(field: &'static str, x: f64, min: f64, max: f64) -> Result<f64, InputError> {
+pub fn in_range(field: &'static str, x: f64, min: f64, max: f64) -> Result<f64, InputError> {
     finite(field, x)?;
     if (min..=max).contains(&x) {
         Ok(x)
