@@ -218,12 +218,13 @@ impl<const N: usize> AxisSolver<N> {
             return &self.info;
         }
         let t = data.horizon();
-        let warm = self.horizon > 0;
         self.extend_warm_start(data, t);
         self.horizon = t;
 
         let mut last_polish_signature = None;
-        if warm && self.settings.polish == Polish::Eager {
+        // Cold, the first guess is the active set of the bound-respecting rollout that follows
+        // the object (see `extend_warm_start`); the rounds correct it.
+        if self.settings.polish == Polish::Eager {
             last_polish_signature = Some(self.active_signature(t));
             if self.try_polish(data) {
                 return &self.info;
@@ -294,18 +295,29 @@ impl<const N: usize> AxisSolver<N> {
         self.info.objective = objective(&self.config, data, &self.x[..self.horizon]);
     }
 
-    /// Makes the stored iterate cover `t` steps: entries past the stored horizon repeat the
-    /// last velocity, with z on its constraint values and y = 0.
+    /// Makes the stored iterate cover `t` steps. Entries past the stored horizon repeat the
+    /// last velocity, with z on its constraint values and y = 0. A cold start instead follows
+    /// the object's velocity as closely as the rate and velocity bounds allow (the shape of a
+    /// bang-bang plan), and marks the rows that rollout leaves on a bound as active with a
+    /// vanishing multiplier, so the first polish starts from that active set.
     fn extend_warm_start(&mut self, data: &AxisData<'_>, t: usize) {
         let from = self.horizon.min(t);
         if from == t {
             return;
         }
-        let v_last = if from == 0 { 0.0 } else { self.x[from - 1] };
+        let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
+        let mut v_last = if from == 0 {
+            data.velocity
+        } else {
+            self.x[from - 1]
+        };
         for k in from..t {
+            if from == 0 {
+                let target = data.object_velocity[k].clamp(-vmax, vmax);
+                v_last = target.clamp(v_last - da, v_last + da);
+            }
             self.x[k] = v_last;
         }
-        // z on the constraint values of x (projected), y = 0, for the new entries only.
         let (mut vprev, mut p) = (data.velocity, data.position);
         for k in 0..t {
             let v = self.x[k];
@@ -313,12 +325,17 @@ impl<const N: usize> AxisSolver<N> {
             if k >= from {
                 let vals = [v - vprev, v, p];
                 for c in 0..CLASSES {
-                    self.z[c][k] = if from == 0 {
+                    let z = vals[c].clamp(self.lo[c], self.hi[c]);
+                    self.z[c][k] = z;
+                    self.y[c][k] = if from > 0 {
                         0.0
+                    } else if z >= self.hi[c] {
+                        f64::MIN_POSITIVE
+                    } else if z <= self.lo[c] {
+                        -f64::MIN_POSITIVE
                     } else {
-                        vals[c].clamp(self.lo[c], self.hi[c])
+                        0.0
                     };
-                    self.y[c][k] = 0.0;
                 }
             }
             vprev = v;
@@ -721,7 +738,9 @@ impl<const N: usize> AxisSolver<N> {
             vprev = u;
             let stage = decode(self.modes[k], &self.lo, &self.hi);
             let active = active_rows(stage);
-            // The most violated row of this stage that is not already active.
+            // The violated row of this stage to activate, if any: a violated rate row first,
+            // since a velocity or position the rate bound cannot reach in this step is no
+            // target for a pin; otherwise the most violated.
             let mut worst = (0.0, 0, false);
             for c in 0..CLASSES {
                 let below = self.lo[c] - vals[c];
@@ -732,7 +751,11 @@ impl<const N: usize> AxisSolver<N> {
                     (below, false)
                 };
                 viol_max = viol_max.max(amount);
-                if amount > worst.0 && !active.iter().flatten().any(|&(ac, _)| ac == c) {
+                let inactive = !active.iter().flatten().any(|&(ac, _)| ac == c);
+                let rate_taken = worst.1 == RATE && worst.0 > eps_prim;
+                if inactive
+                    && ((c == RATE && amount > eps_prim) || (!rate_taken && amount > worst.0))
+                {
                     worst = (amount, c, upper);
                 }
             }
@@ -855,7 +878,12 @@ fn active_rows(stage: Stage) -> [Option<(usize, bool)>; 2] {
 fn add_row(rows: [Option<(usize, bool)>; 2], new: (usize, bool)) -> [Option<(usize, bool)>; 2] {
     let other = rows.iter().flatten().find(|&&(c, _)| c != new.0).copied();
     match other {
-        Some(o) if (o.0 == RATE && new.0 == VELOCITY) || (o.0 == VELOCITY && new.0 == RATE) => {
+        // Only a ramp that lands on the limit it is heading for: opposite sides would need
+        // v_{k−1} beyond the velocity bound.
+        Some(o)
+            if o.1 == new.1
+                && ((o.0 == RATE && new.0 == VELOCITY) || (o.0 == VELOCITY && new.0 == RATE)) =>
+        {
             [Some(o), Some(new)]
         }
         _ => [Some(new), None],
