@@ -59,7 +59,9 @@ fn scenarios() -> Vec<Scenario> {
         seed: 20_261_213,
     });
     let coarse = Scenario::paper_drop("nominal_4ms", 4e-3);
-    vec![nominal, perturbed, coarse]
+    let mut coarse_perturbed = Scenario::paper_drop("perturbed_4ms", 4e-3);
+    coarse_perturbed.noise = perturbed.noise;
+    vec![nominal, perturbed, coarse, coarse_perturbed]
 }
 
 /// A sequence with its ticks and, per tick and axis, the tight reference velocities.
@@ -102,9 +104,19 @@ fn write_problem_file(path: &Path, seqs: &[RecordedSequence]) -> std::io::Result
     f.flush()
 }
 
+/// The Python that has the OSQP peer's packages: `$SOFTCATCH_PYTHON`, else the venv that
+/// benches/peers/requirements.txt describes, else `python3`.
+fn peer_python() -> PathBuf {
+    if let Some(p) = std::env::var_os("SOFTCATCH_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/.venv/bin/python");
+    if venv.exists() { venv } else { PathBuf::from("python3") }
+}
+
 fn run_osqp(problem: &Path) -> Result<Value, String> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/osqp_peer.py");
-    let out = Command::new("python3")
+    let out = Command::new(peer_python())
         .arg(&script)
         .arg(problem)
         .output()
