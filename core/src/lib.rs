@@ -15,6 +15,7 @@
 //! - [`limits`]: the Franka Panda and FR3 limits with their sources.
 //! - [`impact`]: the rigid-body impact model (reflected mass, impulse, post-impact velocities).
 //! - [`predict`]: ballistic object prediction.
+//! - [`learn`]: learning from human demonstrations: arm stiffness, vech encoding, GMR, KMP.
 //! - [`error`]: the error and status conventions shared by every module.
 //!
 //! # Example: how hard will the ball hit?
@@ -58,6 +59,7 @@ extern crate std;
 
 pub mod error;
 pub mod impact;
+pub mod learn;
 pub mod limits;
 pub mod predict;
 pub mod types;
