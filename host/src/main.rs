@@ -4,10 +4,13 @@
 //! hands data to the real-time core in `softcatch-core`.
 #![forbid(unsafe_code)]
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use softcatch_core::limits::{RobotLimits, RobotModel};
+use softcatch_host::learn::{LearnSettings, learn};
 
 /// Impact-friendly catching of falling objects with a Franka Panda or FR3: velocity-matching
 /// pre-catch planning, learned post-catch trajectories and variable impedance control.
@@ -25,6 +28,19 @@ enum Command {
         /// Which arm.
         #[arg(long, value_enum, default_value_t = Arm::Panda)]
         robot: Arm,
+    },
+    /// Learn the post-catch model (trajectory GMM, human variable stiffness, KMP tables) from
+    /// human demonstrations and write it as one model file.
+    Learn {
+        /// Folder with `trials.csv` and `trial_NN_<rate>hz.csv` (schema: fixtures/demos/README.md).
+        #[arg(long)]
+        demos: PathBuf,
+        /// Model file to write (JSON).
+        #[arg(long)]
+        out: PathBuf,
+        /// Recording rate to learn from, Hz.
+        #[arg(long, default_value_t = LearnSettings::default().rate_hz)]
+        rate_hz: u32,
     },
 }
 
@@ -83,10 +99,46 @@ fn print_limits(l: &RobotLimits) {
     );
 }
 
+fn run_learn(demos: &Path, out: &Path, rate_hz: u32) -> Result<(), Box<dyn std::error::Error>> {
+    let start = Instant::now();
+    let settings = LearnSettings {
+        rate_hz,
+        ..LearnSettings::default()
+    };
+    let model = learn(demos, &settings)?;
+    // Refuse to write a file this build could not load back.
+    model.build()?;
+    std::fs::write(out, model.to_json())?;
+    println!(
+        "learned from trials {:?} at {} Hz: trajectory GMM {} components ({} EM iterations), \
+         stiffness GMM {} components ({} iterations), KMP {} points; wrote {} in {:.3} s",
+        model.provenance.trials,
+        rate_hz,
+        model.trajectory.components.len(),
+        model.trajectory.iterations,
+        model.stiffness.gmm.components.len(),
+        model.stiffness.gmm.iterations,
+        model.kmp.inputs.len(),
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Limits { robot } => print_limits(RobotLimits::for_model(robot.into())),
+        Command::Learn {
+            demos,
+            out,
+            rate_hz,
+        } => {
+            if let Err(e) = run_learn(&demos, &out, rate_hz) {
+                eprintln!("softcatch learn: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
     }
     ExitCode::SUCCESS
 }
