@@ -15,7 +15,9 @@ pub struct KmpSettings {
     /// Kernel parameter `h` of `exp(−h(a − b)²)`, 1/s². 1000 gives a correlation time
     /// `1/√h` ≈ 32 ms, short enough to follow a post-catch motion of a few hundred ms.
     pub kernel_width: f64,
-    /// `λ₁` of the mean (eq. 8).
+    /// `λ₁` of the mean (eq. 8). Small, so that the via point (variance `λ₁·via_variance`)
+    /// holds to 1e-4 m against the pull of the reference velocity, which at contact differs from
+    /// the robot's by metres per second.
     pub lambda_mean: f64,
     /// `λ₂` of the covariance (eq. 9).
     pub lambda_covariance: f64,
@@ -28,7 +30,7 @@ impl Default for KmpSettings {
         Self {
             points: 51,
             kernel_width: 1000.0,
-            lambda_mean: 1.0,
+            lambda_mean: 0.01,
             lambda_covariance: 1.0,
             via_variance: 1e-6,
         }
