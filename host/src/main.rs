@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use softcatch_core::limits::{RobotLimits, RobotModel};
-use softcatch_host::learn::{LearnSettings, learn};
+use softcatch_host::learn::{LearnSettings, learn_with_data, plot};
 
 /// Impact-friendly catching of falling objects with a Franka Panda or FR3: velocity-matching
 /// pre-catch planning, learned post-catch trajectories and variable impedance control.
@@ -41,6 +41,10 @@ enum Command {
         /// Recording rate to learn from, Hz.
         #[arg(long, default_value_t = LearnSettings::default().rate_hz)]
         rate_hz: u32,
+        /// Also write PNG figures of the demonstrations, the learned stiffness and an adapted
+        /// KMP into this folder.
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
 }
 
@@ -99,15 +103,21 @@ fn print_limits(l: &RobotLimits) {
     );
 }
 
-fn run_learn(demos: &Path, out: &Path, rate_hz: u32) -> Result<(), Box<dyn std::error::Error>> {
+fn run_learn(
+    demos: &Path,
+    out: &Path,
+    rate_hz: u32,
+    plot_dir: Option<&Path>,
+) -> Result<(), Box<dyn std::error::Error>> {
     let start = Instant::now();
     let settings = LearnSettings {
         rate_hz,
         ..LearnSettings::default()
     };
-    let model = learn(demos, &settings)?;
+    let learned = learn_with_data(demos, &settings)?;
+    let model = &learned.model;
     // Refuse to write a file this build could not load back.
-    model.build()?;
+    let runtime = model.build()?;
     std::fs::write(out, model.to_json())?;
     println!(
         "learned from trials {:?} at {} Hz: trajectory GMM {} components ({} EM iterations), \
@@ -122,6 +132,14 @@ fn run_learn(demos: &Path, out: &Path, rate_hz: u32) -> Result<(), Box<dyn std::
         out.display(),
         start.elapsed().as_secs_f64()
     );
+    if let Some(dir) = plot_dir {
+        let start = Instant::now();
+        let files = plot::write_figures(dir, &runtime, &learned.trials, settings.window)?;
+        for f in &files {
+            println!("wrote {}", f.display());
+        }
+        println!("figures in {:.3} s", start.elapsed().as_secs_f64());
+    }
     Ok(())
 }
 
@@ -133,8 +151,9 @@ fn main() -> ExitCode {
             demos,
             out,
             rate_hz,
+            plot,
         } => {
-            if let Err(e) = run_learn(&demos, &out, rate_hz) {
+            if let Err(e) = run_learn(&demos, &out, rate_hz, plot.as_deref()) {
                 eprintln!("softcatch learn: {e}");
                 return ExitCode::FAILURE;
             }

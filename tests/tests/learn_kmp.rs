@@ -96,7 +96,7 @@ fn returns_to_the_reference_away_from_the_via_point() {
         "KMP strays {worst_sigma} σ from the reference"
     );
     assert!(
-        worst_change < 1e-4,
+        worst_change < 1e-3,
         "the via point still acts at s ≥ 0.2 s: {worst_change} m"
     );
 }

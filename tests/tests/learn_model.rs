@@ -155,3 +155,32 @@ fn corrupted_files_are_refused_naming_the_field() {
     let truncated = &default_model_text()[..1000];
     assert_eq!(ModelFile::from_json(truncated).unwrap_err().field, "<file>");
 }
+
+#[test]
+fn figures_are_written_as_png() {
+    let learned = softcatch_host::learn::learn_with_data(
+        &root().join("fixtures/demos"),
+        &LearnSettings::default(),
+    )
+    .unwrap();
+    let model = learned.model.build().unwrap();
+    let dir = std::env::temp_dir().join(format!("softcatch-plots-{}", std::process::id()));
+    let files = softcatch_host::learn::plot::write_figures(
+        &dir,
+        &model,
+        &learned.trials,
+        learned.model.settings.window,
+    )
+    .unwrap();
+    assert_eq!(files.len(), 3);
+    for f in &files {
+        let bytes = std::fs::read(f).unwrap();
+        assert!(
+            bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{} is not a PNG",
+            f.display()
+        );
+        assert!(bytes.len() > 10_000, "{} is nearly empty", f.display());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -15,13 +15,14 @@ pub struct KmpSettings {
     /// Kernel parameter `h` of `exp(−h(a − b)²)`, 1/s². 1000 gives a correlation time
     /// `1/√h` ≈ 32 ms, short enough to follow a post-catch motion of a few hundred ms.
     pub kernel_width: f64,
-    /// `λ₁` of the mean (eq. 8). Small, so that the via point (variance `λ₁·via_variance`)
-    /// holds to 1e-4 m against the pull of the reference velocity, which at contact differs from
-    /// the robot's by metres per second.
+    /// `λ₁` of the mean (eq. 8).
     pub lambda_mean: f64,
     /// `λ₂` of the covariance (eq. 9).
     pub lambda_covariance: f64,
-    /// Variance of the via point (DESIGN §5: 1e-6·I).
+    /// Variance of the via point. DESIGN §5 suggests 1e-6; against the pull of the human's
+    /// contact velocity (≈ 2.5 m/s where the robot's is ≤ 1.5 m/s) that holds the via point
+    /// only to ≈ 2e-4 m, and lowering λ₁ instead makes the weights large (1e4) and the velocity
+    /// ripple; 1e-8 holds it to ≈ 2e-6 m with λ₁ = 1.
     pub via_variance: f64,
 }
 
@@ -30,9 +31,9 @@ impl Default for KmpSettings {
         Self {
             points: 51,
             kernel_width: 1000.0,
-            lambda_mean: 0.01,
+            lambda_mean: 1.0,
             lambda_covariance: 1.0,
-            via_variance: 1e-6,
+            via_variance: 1e-8,
         }
     }
 }

@@ -3,9 +3,11 @@
 //! stiffness (versus displacement since contact) → KMP tables → one model file.
 
 pub mod demos;
+mod font;
 pub mod gmm;
 pub mod kmp;
 pub mod model;
+pub mod plot;
 
 use std::path::Path;
 
@@ -166,25 +168,43 @@ fn fit(
 
 /// Runs the chain on a demonstration folder.
 pub fn learn(dir: &Path, settings: &LearnSettings) -> Result<ModelFile, LearnFailure> {
+    learn_with_data(dir, settings).map(|l| l.model)
+}
+
+/// The model and the training rows it was learned from (trial number, rows), for plotting.
+#[derive(Debug, Clone)]
+pub struct Learned {
+    /// The model file.
+    pub model: ModelFile,
+    /// The training rows per selected trial.
+    pub trials: Vec<(usize, TrainingRows)>,
+}
+
+/// Runs the chain and keeps the training rows.
+pub fn learn_with_data(dir: &Path, settings: &LearnSettings) -> Result<Learned, LearnFailure> {
     let params = StiffnessParams::default();
     let trials = read_selected(dir, settings.rate_hz)?;
-    let mut trajectory = Vec::new();
-    let mut stiffness = Vec::new();
-    let mut lowest = Vec::new();
-    for (_, rec) in &trials {
+    let mut per_trial = Vec::with_capacity(trials.len());
+    for (n, rec) in &trials {
         let aligned = align(rec, settings.contact_speed_threshold).map_err(fail)?;
-        let rows = training_rows(rec, &aligned, settings.window, &params)?;
-        trajectory.extend(rows.trajectory);
-        stiffness.extend(rows.stiffness);
-        lowest.push(rows.lowest);
+        per_trial.push((*n, training_rows(rec, &aligned, settings.window, &params)?));
     }
+    let trajectory: Vec<DVector<f64>> = per_trial
+        .iter()
+        .flat_map(|(_, r)| r.trajectory.iter().cloned())
+        .collect();
+    let stiffness: Vec<DVector<f64>> = per_trial
+        .iter()
+        .flat_map(|(_, r)| r.stiffness.iter().cloned())
+        .collect();
+    let lowest: Vec<f64> = per_trial.iter().map(|(_, r)| r.lowest).collect();
     let traj = fit(&trajectory, settings.trajectory_components, &settings.em)?;
     let stiff = fit(&stiffness, settings.stiffness_components, &settings.em)?;
     let tables = kmp::precompute(&traj.gmm, settings.window, &settings.kmp).map_err(fail)?;
     let rows6 = |m: &nalgebra::Matrix6<f64>| -> Vec<Vec<f64>> {
         m.row_iter().map(|r| r.iter().copied().collect()).collect()
     };
-    Ok(ModelFile {
+    let model = ModelFile {
         format: model::FORMAT.into(),
         version: model::VERSION,
         provenance: Provenance {
@@ -226,5 +246,9 @@ pub fn learn(dir: &Path, settings: &LearnSettings) -> Result<ModelFile, LearnFai
             weight_gain: tables.weight_gain.iter().map(rows6).collect(),
             covariance: tables.covariance.iter().map(rows6).collect(),
         },
+    };
+    Ok(Learned {
+        model,
+        trials: per_trial,
     })
 }
