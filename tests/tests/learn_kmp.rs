@@ -153,6 +153,34 @@ fn velocity_is_clamped_and_the_window_is_held() {
 }
 
 #[test]
+fn covariance_is_tight_at_the_via_point_and_spd_everywhere() {
+    let m = model();
+    let at = |s: f64| m.kmp.evaluate(s).unwrap().covariance;
+    let via = at(0.0);
+    let away = at(0.1);
+    assert!(
+        via[(2, 2)] < 1e-2 * away[(2, 2)],
+        "{} vs {}",
+        via[(2, 2)],
+        away[(2, 2)]
+    );
+    assert!(
+        via[(5, 5)] < 1e-2 * away[(5, 5)],
+        "{} vs {}",
+        via[(5, 5)],
+        away[(5, 5)]
+    );
+    for i in 0..=130 {
+        let c = at(f64::from(i) * 0.005);
+        assert!(
+            c.cholesky().is_some(),
+            "covariance at {} s is not SPD",
+            f64::from(i) * 0.005
+        );
+    }
+}
+
+#[test]
 fn run_time_calls_do_not_allocate() {
     let mut m = model();
     let c = CatchingPoint {

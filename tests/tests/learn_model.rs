@@ -41,7 +41,12 @@ fn max_difference(a: &Value, b: &Value) -> Option<f64> {
 
 #[test]
 fn default_model_is_regenerated_from_the_committed_demonstrations() {
+    let start = std::time::Instant::now();
     let model = learn(&root().join("fixtures/demos"), &LearnSettings::default()).unwrap();
+    let elapsed = start.elapsed().as_secs_f64();
+    println!("learn on the committed demonstrations: {elapsed:.3} s (test profile)");
+    // Target: `softcatch learn` ≤ 2 s; the test profile is slower than a release build.
+    assert!(elapsed < 2.0, "learning took {elapsed} s");
     let path = root().join("fixtures/models/post_catch.json");
     if std::env::var_os("SOFTCATCH_BLESS").is_some() {
         std::fs::write(&path, model.to_json()).unwrap();

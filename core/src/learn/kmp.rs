@@ -72,7 +72,8 @@ pub struct KmpTables<'a> {
     pub weight_offset: &'a [Vector6<f64>],
     /// `G_i = ∂α_i/∂c`.
     pub weight_gain: &'a [Matrix6],
-    /// Posterior covariance of `ξ(s_i)` (eq. 9), SPD.
+    /// Posterior covariance of `ξ(s_i)` (eq. 9), SPD. As eq. 9 is written (factor `N/λ₂`), it
+    /// is about `N` times the reference covariance where the reference dominates.
     pub covariance: &'a [Matrix6],
     /// Largest desired translational speed, m/s (the robot's Cartesian limit).
     pub velocity_limit: f64,
@@ -109,6 +110,7 @@ pub struct KmpOutput {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Kmp {
     len: usize,
+    duration: f64,
     kernel_width: f64,
     velocity_limit: f64,
     inputs: [f64; KMP_CAPACITY],
@@ -141,6 +143,7 @@ impl Kmp {
         positive("kmp.velocity_limit", t.velocity_limit)?;
         let mut kmp = Self {
             len: n,
+            duration: 0.0,
             kernel_width: t.kernel_width,
             velocity_limit: t.velocity_limit,
             inputs: [0.0; KMP_CAPACITY],
@@ -188,6 +191,7 @@ impl Kmp {
             kmp.weight_gain[i] = *gain;
             kmp.covariance[i] = *cov;
             kmp.weights[i] = *offset;
+            kmp.duration = s;
         }
         Ok(kmp)
     }
@@ -204,7 +208,7 @@ impl Kmp {
 
     /// End of the learned window, s.
     pub fn duration(&self) -> f64 {
-        self.inputs[self.len.saturating_sub(1) % KMP_CAPACITY]
+        self.duration
     }
 
     /// The catching point the model is adapted to.
@@ -246,19 +250,21 @@ impl Kmp {
         Vector6::new(x.x, x.y, x.z, v.x, v.y, v.z)
     }
 
-    /// Covariance at `s`, linearly interpolated between the table points.
+    /// Covariance at `s`, linearly interpolated between the table points (held beyond them).
     fn covariance_at(&self, s: f64) -> Matrix6 {
-        let inputs = &self.inputs[..self.len.min(KMP_CAPACITY)];
+        let inputs = self.inputs.get(..self.len).unwrap_or(&[]);
         let j = inputs.partition_point(|&si| si <= s);
-        match (j.checked_sub(1).and_then(|i| inputs.get(i)), inputs.get(j)) {
-            (Some(&a), Some(&b)) => {
+        let point = |i: usize| match (inputs.get(i), self.covariance.get(i)) {
+            (Some(si), Some(c)) => Some((*si, *c)),
+            _ => None,
+        };
+        match (j.checked_sub(1).and_then(point), point(j)) {
+            (Some((a, ca)), Some((b, cb))) => {
                 let t = (s - a) / (b - a);
-                let ca = self.covariance[(j - 1) % KMP_CAPACITY];
-                let cb = self.covariance[j % KMP_CAPACITY];
                 ca * (1.0 - t) + cb * t
             }
-            (Some(_), None) => self.covariance[(self.len - 1) % KMP_CAPACITY],
-            _ => self.covariance[0],
+            (Some((_, c)), None) | (None, Some((_, c))) => c,
+            (None, None) => Matrix6::zeros(),
         }
     }
 
