@@ -10,6 +10,8 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use softcatch_core::limits::{RobotLimits, RobotModel};
+use softcatch_host::learn::demos::recording_csv;
+use softcatch_host::learn::motive::{AxisMap, MarkerNames, merge, read_emg, read_motive};
 use softcatch_host::learn::{LearnSettings, learn_with_data, plot};
 
 /// Impact-friendly catching of falling objects with a Franka Panda or FR3: velocity-matching
@@ -45,6 +47,29 @@ enum Command {
         /// KMP into this folder.
         #[arg(long)]
         plot: Option<PathBuf>,
+    },
+    /// Convert an OptiTrack Motive CSV marker export plus an EMG file into one demonstration
+    /// recording (the schema of fixtures/demos/README.md).
+    ImportMotive {
+        /// Motive CSV export with the header enabled.
+        #[arg(long)]
+        markers: PathBuf,
+        /// EMG CSV `time,right_biceps,left_biceps` on the same clock, normalised to [0, 1].
+        #[arg(long)]
+        emg: PathBuf,
+        /// Motive marker names: `right_shoulder=NAME,right_elbow=NAME,right_hand=NAME,
+        /// left_shoulder=NAME,left_elbow=NAME,left_hand=NAME`.
+        #[arg(long)]
+        map: String,
+        /// Demonstration axes from Motive axes (Motive's default is y up).
+        #[arg(long, default_value = "x=z,y=x,z=y")]
+        axes: String,
+        /// Longest occlusion gap, in frames, filled by linear interpolation.
+        #[arg(long, default_value_t = 5)]
+        max_gap: usize,
+        /// Recording to write, e.g. `trial_01_120hz.csv`.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -143,6 +168,29 @@ fn run_learn(
     Ok(())
 }
 
+fn run_import(
+    markers: &Path,
+    emg: &Path,
+    map: &str,
+    axes: &str,
+    max_gap: usize,
+    out: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let names = MarkerNames::parse(map)?;
+    let axes = AxisMap::parse(axes)?;
+    let frames = read_motive(markers, &names, &axes, max_gap)?;
+    let rec = merge(markers, &frames, &read_emg(emg)?)?;
+    let comment = format!(
+        "imported from {} and {} by softcatch {}",
+        markers.display(),
+        emg.display(),
+        env!("CARGO_PKG_VERSION")
+    );
+    std::fs::write(out, recording_csv(&rec, &comment))?;
+    println!("wrote {} ({} samples)", out.display(), rec.samples.len());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -155,6 +203,19 @@ fn main() -> ExitCode {
         } => {
             if let Err(e) = run_learn(&demos, &out, rate_hz, plot.as_deref()) {
                 eprintln!("softcatch learn: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        Command::ImportMotive {
+            markers,
+            emg,
+            map,
+            axes,
+            max_gap,
+            out,
+        } => {
+            if let Err(e) = run_import(&markers, &emg, &map, &axes, max_gap, &out) {
+                eprintln!("softcatch import-motive: {e}");
                 return ExitCode::FAILURE;
             }
         }

@@ -280,3 +280,24 @@ pub fn align(rec: &Recording, speed_threshold: f64) -> Result<AlignedTrial, Demo
         velocities,
     })
 }
+
+/// A recording as CSV text in the schema [`read_recording`] reads (positions to 1 µm,
+/// activations to 1e-5).
+pub fn recording_csv(rec: &Recording, comment: &str) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    for line in comment.lines() {
+        let _ = writeln!(s, "# {line}");
+    }
+    let _ = writeln!(s, "{}", COLUMNS.join(","));
+    for x in &rec.samples {
+        let _ = write!(s, "{:.6}", x.time);
+        for arm in [&x.right, &x.left] {
+            for p in [arm.shoulder, arm.elbow, arm.hand] {
+                let _ = write!(s, ",{:.6},{:.6},{:.6}", p.x, p.y, p.z);
+            }
+        }
+        let _ = writeln!(s, ",{:.5},{:.5}", x.right_biceps, x.left_biceps);
+    }
+    s
+}

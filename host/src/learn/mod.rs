@@ -7,6 +7,7 @@ mod font;
 pub mod gmm;
 pub mod kmp;
 pub mod model;
+pub mod motive;
 pub mod plot;
 
 use std::path::Path;
