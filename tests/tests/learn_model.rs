@@ -189,3 +189,33 @@ fn figures_are_written_as_png() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn learn_settings_are_validated_naming_the_field() {
+    let dir = root().join("fixtures/demos");
+    let s = LearnSettings {
+        trajectory_components: 17,
+        ..LearnSettings::default()
+    };
+    assert!(
+        learn(&dir, &s)
+            .unwrap_err()
+            .0
+            .contains("`trajectory_components`")
+    );
+    let mut s = LearnSettings::default();
+    s.kmp.points = 65;
+    assert!(learn(&dir, &s).unwrap_err().0.contains("`kmp.points`"));
+    let mut s = LearnSettings::default();
+    s.kmp.via_variance = f64::NAN;
+    assert!(
+        learn(&dir, &s)
+            .unwrap_err()
+            .0
+            .contains("`kmp.via_variance`")
+    );
+    assert_eq!(
+        blamed_typed(|f| f.kmp.velocity_limit = 5.0),
+        "kmp.velocity_limit"
+    );
+}

@@ -16,8 +16,9 @@
 
 use nalgebra::{SMatrix, Vector3, Vector6};
 
-use crate::error::{InputError, all_finite, finite, positive};
+use crate::error::{InputError, all_finite, finite, in_range, positive};
 use crate::learn::{LearnError, count, is_spd};
+use crate::limits::RobotLimits;
 
 /// Largest number of KMP points (the via point plus the reference points).
 pub const KMP_CAPACITY: usize = 64;
@@ -75,7 +76,7 @@ pub struct KmpTables<'a> {
     /// Posterior covariance of `ξ(s_i)` (eq. 9), SPD. As eq. 9 is written (factor `N/λ₂`), it
     /// is about `N` times the reference covariance where the reference dominates.
     pub covariance: &'a [Matrix6],
-    /// Largest desired translational speed, m/s (the robot's Cartesian limit).
+    /// Largest desired translational speed, m/s (the robot's Cartesian limit), in (0, 3].
     pub velocity_limit: f64,
 }
 
@@ -140,7 +141,13 @@ impl Kmp {
             }
         }
         positive("kmp.kernel_width", t.kernel_width)?;
-        positive("kmp.velocity_limit", t.velocity_limit)?;
+        // No Franka arm allows more than the FR3's 3 m/s; a larger limit is a corrupt file.
+        in_range(
+            "kmp.velocity_limit",
+            t.velocity_limit,
+            f64::MIN_POSITIVE,
+            RobotLimits::FR3.cartesian.translational_velocity,
+        )?;
         let mut kmp = Self {
             len: n,
             duration: 0.0,

@@ -62,6 +62,49 @@ impl Default for LearnSettings {
     }
 }
 
+impl LearnSettings {
+    /// Checks every field; the error names it.
+    pub fn validate(&self) -> Result<(), LearnFailure> {
+        let bad = |field: &str, why: &str| Err(LearnFailure(format!("`{field}` {why}")));
+        let positive = |field: &str, x: f64| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                bad(field, "must be finite and > 0")
+            }
+        };
+        if self.rate_hz == 0 {
+            return bad("rate_hz", "must be > 0");
+        }
+        positive("window", self.window)?;
+        positive("contact_speed_threshold", self.contact_speed_threshold)?;
+        for (field, k) in [
+            ("trajectory_components", self.trajectory_components),
+            ("stiffness_components", self.stiffness_components),
+        ] {
+            if !(1..=softcatch_core::learn::GMR_CAPACITY).contains(&k) {
+                return bad(field, "must lie in 1..=16 (the core's GMR capacity)");
+            }
+        }
+        if self.em.max_iterations == 0 {
+            return bad("em.max_iterations", "must be > 0");
+        }
+        positive("em.tolerance", self.em.tolerance)?;
+        if !(self.em.regularisation >= 0.0 && self.em.regularisation.is_finite()) {
+            return bad("em.regularisation", "must be finite and ≥ 0");
+        }
+        if !(2..=softcatch_core::learn::KMP_CAPACITY).contains(&self.kmp.points) {
+            return bad("kmp.points", "must lie in 2..=64 (the core's KMP capacity)");
+        }
+        positive("kmp.kernel_width", self.kmp.kernel_width)?;
+        positive("kmp.lambda_mean", self.kmp.lambda_mean)?;
+        positive("kmp.lambda_covariance", self.kmp.lambda_covariance)?;
+        positive("kmp.via_variance", self.kmp.via_variance)?;
+        positive("stiffness_max", self.stiffness_max)?;
+        positive("velocity_limit", self.velocity_limit)
+    }
+}
+
 /// Why learning failed.
 #[derive(Debug)]
 pub struct LearnFailure(pub String);
@@ -183,6 +226,7 @@ pub struct Learned {
 
 /// Runs the chain and keeps the training rows.
 pub fn learn_with_data(dir: &Path, settings: &LearnSettings) -> Result<Learned, LearnFailure> {
+    settings.validate()?;
     let params = StiffnessParams::default();
     let trials = read_selected(dir, settings.rate_hz)?;
     let mut per_trial = Vec::with_capacity(trials.len());
