@@ -1,8 +1,8 @@
 //! The committed demonstrations are exactly what the generator makes, the reader accepts them,
 //! and contact detection finds the generator's ground-truth contact.
 //!
-//! `SOFTCATCH_BLESS=1 cargo test -p softcatch-tests --test learn_demos` rewrites
-//! fixtures/demos after a deliberate change of the generator.
+//! `SOFTCATCH_BLESS=1 cargo test -p softcatch-tests --test learn_demos -- committed`
+//! rewrites fixtures/demos after a deliberate change of the generator.
 
 use std::path::PathBuf;
 

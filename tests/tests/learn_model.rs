@@ -1,8 +1,8 @@
 //! The shipped default model is what `softcatch learn` makes from the committed
 //! demonstrations, and loading refuses corrupted model files, naming the field.
 //!
-//! `SOFTCATCH_BLESS=1 cargo test -p softcatch-tests --test learn_model` rewrites
-//! fixtures/models/post_catch.json after a deliberate change of the chain.
+//! `SOFTCATCH_BLESS=1 cargo test -p softcatch-tests --test learn_model -- default`
+//! rewrites fixtures/models/post_catch.json after a deliberate change of the chain.
 
 use std::path::PathBuf;
 
