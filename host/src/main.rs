@@ -157,6 +157,9 @@ fn run_learn(
         out.display(),
         start.elapsed().as_secs_f64()
     );
+    for note in &learned.notes {
+        println!("note: {note}");
+    }
     if let Some(dir) = plot_dir {
         let start = Instant::now();
         let files = plot::write_figures(dir, &runtime, &learned.trials, settings.window)?;

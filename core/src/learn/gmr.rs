@@ -21,7 +21,7 @@ pub const WEIGHT_SUM_TOLERANCE: f64 = 1e-6;
 /// One component of a GMM over `[input; output]`, split into its input and output blocks.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GaussianComponent<const O: usize> {
-    /// Mixture weight `π_k`, in (0, 1].
+    /// Mixture weight `π_k`, in (0, 1] (to [`WEIGHT_SUM_TOLERANCE`]).
     pub weight: f64,
     /// Input mean `μ_s`.
     pub input_mean: f64,
@@ -74,7 +74,14 @@ impl<const O: usize> Gmr<O> {
         let mut weight_sum = 0.0;
         for (k, c) in components.iter().enumerate() {
             let at = LearnError::at(k);
-            in_range("components.weight", c.weight, f64::MIN_POSITIVE, 1.0).map_err(&at)?;
+            positive("components.weight", c.weight).map_err(&at)?;
+            in_range(
+                "components.weight",
+                c.weight,
+                0.0,
+                1.0 + WEIGHT_SUM_TOLERANCE,
+            )
+            .map_err(&at)?;
             finite("components.input_mean", c.input_mean).map_err(&at)?;
             positive("components.input_variance", c.input_variance).map_err(&at)?;
             crate::error::all_finite("components.output_mean", c.output_mean.iter())

@@ -201,13 +201,32 @@ pub fn training_rows(
     })
 }
 
+/// Fewest samples per component: twice the number of free means plus one, so that each
+/// initial bin's full covariance is estimated from more points than it has dimensions.
+fn samples_per_component(dim: usize) -> usize {
+    2 * (dim + 1)
+}
+
+/// EM with at most `components` components, fewer if the rows cannot support them (a 50 Hz
+/// recording gives only ~5 samples per trial from contact to the lowest point). Returns the
+/// fit and a note when the count was reduced.
 fn fit(
+    what: &str,
     rows: &[DVector<f64>],
     components: usize,
     em: &EmSettings,
-) -> Result<EmReport, LearnFailure> {
-    let init = Gmm::from_input_bins(rows, components, em.regularisation).map_err(fail)?;
-    Gmm::fit(rows, init, em).map_err(fail)
+) -> Result<(EmReport, Option<String>), LearnFailure> {
+    let dim = rows.first().map_or(1, |r| r.len());
+    let supported = (rows.len() / samples_per_component(dim)).max(1);
+    let k = components.min(supported);
+    let note = (k < components).then(|| {
+        format!(
+            "{what}: {} samples support only {k} of the {components} requested components",
+            rows.len()
+        )
+    });
+    let init = Gmm::from_input_bins(rows, k, em.regularisation).map_err(fail)?;
+    Ok((Gmm::fit(rows, init, em).map_err(fail)?, note))
 }
 
 /// Runs the chain on a demonstration folder.
@@ -222,6 +241,8 @@ pub struct Learned {
     pub model: ModelFile,
     /// The training rows per selected trial.
     pub trials: Vec<(usize, TrainingRows)>,
+    /// What the chain had to adapt (e.g. fewer components than requested).
+    pub notes: Vec<String>,
 }
 
 /// Runs the chain and keeps the training rows.
@@ -243,8 +264,18 @@ pub fn learn_with_data(dir: &Path, settings: &LearnSettings) -> Result<Learned, 
         .flat_map(|(_, r)| r.stiffness.iter().cloned())
         .collect();
     let lowest: Vec<f64> = per_trial.iter().map(|(_, r)| r.lowest).collect();
-    let traj = fit(&trajectory, settings.trajectory_components, &settings.em)?;
-    let stiff = fit(&stiffness, settings.stiffness_components, &settings.em)?;
+    let (traj, traj_note) = fit(
+        "trajectory GMM",
+        &trajectory,
+        settings.trajectory_components,
+        &settings.em,
+    )?;
+    let (stiff, stiff_note) = fit(
+        "stiffness GMM",
+        &stiffness,
+        settings.stiffness_components,
+        &settings.em,
+    )?;
     let tables = kmp::precompute(&traj.gmm, settings.window, &settings.kmp).map_err(fail)?;
     let rows6 = |m: &nalgebra::Matrix6<f64>| -> Vec<Vec<f64>> {
         m.row_iter().map(|r| r.iter().copied().collect()).collect()
@@ -295,5 +326,6 @@ pub fn learn_with_data(dir: &Path, settings: &LearnSettings) -> Result<Learned, 
     Ok(Learned {
         model,
         trials: per_trial,
+        notes: traj_note.into_iter().chain(stiff_note).collect(),
     })
 }
