@@ -126,7 +126,8 @@ fn core_gmr_matches_the_dense_host_evaluation() {
     for k in [1, 2, 5, 16] {
         for _ in 0..20 {
             let g = random_gmm(&mut rng, k);
-            let core = Gmr::<6>::new(&g.components::<6>().unwrap()).unwrap();
+            let comps = g.components::<6>().unwrap();
+            let core = assert_no_alloc("Gmr::new", || Gmr::<6>::new(&comps).unwrap());
             for i in 0..40 {
                 let s = -0.2 + 1.0 * i as f64 / 39.0;
                 let (m, c) = g.regress(s);

@@ -219,3 +219,18 @@ fn learn_settings_are_validated_naming_the_field() {
         "kmp.velocity_limit"
     );
 }
+
+#[test]
+fn the_papers_50_hz_recordings_learn_a_valid_smaller_model() {
+    let s = LearnSettings {
+        rate_hz: 50,
+        ..LearnSettings::default()
+    };
+    let learned =
+        softcatch_host::learn::learn_with_data(&root().join("fixtures/demos"), &s).unwrap();
+    let m = &learned.model;
+    m.build().unwrap();
+    assert_eq!(m.trajectory.components.len(), s.trajectory_components);
+    assert!(m.stiffness.gmm.components.len() < s.stiffness_components);
+    assert!(learned.notes.iter().any(|n| n.starts_with("stiffness GMM")));
+}
