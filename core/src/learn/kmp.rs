@@ -310,3 +310,61 @@ impl Kmp {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_derivatives_match_finite_differences() {
+        let (h, a, b, e) = (800.0, 0.13, 0.1, 1e-6);
+        let k = |a: f64, b: f64| kernel_blocks(h, a, b)[0];
+        let [_, kb, ka, kab] = kernel_blocks(h, a, b);
+        assert!((kb - (k(a, b + e) - k(a, b - e)) / (2.0 * e)).abs() < 1e-6);
+        assert!((ka - (k(a + e, b) - k(a - e, b)) / (2.0 * e)).abs() < 1e-6);
+        let fd =
+            (k(a + e, b + e) - k(a + e, b - e) - k(a - e, b + e) + k(a - e, b - e)) / (4.0 * e * e);
+        assert!((kab - fd).abs() < 1e-3 * kab.abs().max(1.0));
+    }
+
+    #[test]
+    fn tables_are_validated() {
+        let inputs = [0.0, 0.1, 0.2];
+        let offset = [Vector6::zeros(); 3];
+        let gain = [Matrix6::identity(); 3];
+        let cov = [Matrix6::identity(); 3];
+        let t = KmpTables {
+            kernel_width: 100.0,
+            inputs: &inputs,
+            weight_offset: &offset,
+            weight_gain: &gain,
+            covariance: &cov,
+            velocity_limit: 1.7,
+        };
+        assert!(Kmp::new(&t).is_ok());
+        let late = [0.05, 0.1, 0.2];
+        let e = Kmp::new(&KmpTables { inputs: &late, ..t }).unwrap_err();
+        assert_eq!((e.field(), e.index()), ("kmp.inputs", Some(0)));
+        let back = [0.0, 0.2, 0.1];
+        assert_eq!(
+            Kmp::new(&KmpTables { inputs: &back, ..t })
+                .unwrap_err()
+                .index(),
+            Some(2)
+        );
+        let e = Kmp::new(&KmpTables {
+            weight_gain: &gain[..2],
+            ..t
+        })
+        .unwrap_err();
+        assert_eq!(e.field(), "kmp.weight_gain");
+        let mut bad = cov;
+        bad[1][(3, 3)] = -1.0;
+        let e = Kmp::new(&KmpTables {
+            covariance: &bad,
+            ..t
+        })
+        .unwrap_err();
+        assert_eq!((e.field(), e.index()), ("kmp.covariance", Some(1)));
+    }
+}

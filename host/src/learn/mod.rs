@@ -1,6 +1,13 @@
 //! The offline learning chain (DESIGN §2, §5–§6): demonstrations → arm stiffness per sample →
 //! vech encoding → GMM/GMR for the post-catch trajectory (versus time since contact) and for the
 //! stiffness (versus displacement since contact) → KMP tables → one model file.
+//!
+//! - [`demos`]: the demonstration CSV reader and the alignment at contact;
+//! - [`motive`]: import of OptiTrack Motive marker exports plus EMG;
+//! - [`gmm`]: EM (scikit-learn's loop) and dense GMR;
+//! - [`kmp`]: the KMP precomputation through a via point at `s = 0`;
+//! - [`model`]: the versioned JSON model file and its validated loading;
+//! - [`plot`]: the `--plot` figures.
 
 pub mod demos;
 mod font;
