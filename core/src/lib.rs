@@ -17,6 +17,7 @@
 //! - [`predict`]: ballistic object prediction.
 //! - [`qp`]: the velocity-matching QP and its OSQP-style ADMM solver.
 //! - [`plan`]: the receding-horizon planner over six axes and the catching point.
+//! - [`learn`]: learning from human demonstrations: arm stiffness, vech encoding, GMR, KMP.
 //! - [`error`]: the error and status conventions shared by every module.
 //!
 //! # Example: how hard will the ball hit?
@@ -60,6 +61,7 @@ extern crate std;
 
 pub mod error;
 pub mod impact;
+pub mod learn;
 pub mod limits;
 pub mod plan;
 pub mod predict;

@@ -4,10 +4,15 @@
 //! hands data to the real-time core in `softcatch-core`.
 #![forbid(unsafe_code)]
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use softcatch_core::limits::{RobotLimits, RobotModel};
+use softcatch_host::learn::demos::recording_csv;
+use softcatch_host::learn::motive::{AxisMap, MarkerNames, merge, read_emg, read_motive};
+use softcatch_host::learn::{LearnSettings, learn_with_data, plot};
 
 /// Impact-friendly catching of falling objects with a Franka Panda or FR3: velocity-matching
 /// pre-catch planning, learned post-catch trajectories and variable impedance control.
@@ -25,6 +30,46 @@ enum Command {
         /// Which arm.
         #[arg(long, value_enum, default_value_t = Arm::Panda)]
         robot: Arm,
+    },
+    /// Learn the post-catch model (trajectory GMM, human variable stiffness, KMP tables) from
+    /// human demonstrations and write it as one model file.
+    Learn {
+        /// Folder with `trials.csv` and `trial_NN_<rate>hz.csv` (schema: fixtures/demos/README.md).
+        #[arg(long)]
+        demos: PathBuf,
+        /// Model file to write (JSON).
+        #[arg(long)]
+        out: PathBuf,
+        /// Recording rate to learn from, Hz.
+        #[arg(long, default_value_t = LearnSettings::default().rate_hz)]
+        rate_hz: u32,
+        /// Also write PNG figures of the demonstrations, the learned stiffness and an adapted
+        /// KMP into this folder.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Convert an OptiTrack Motive CSV marker export plus an EMG file into one demonstration
+    /// recording (the schema of fixtures/demos/README.md).
+    ImportMotive {
+        /// Motive CSV export with the header enabled.
+        #[arg(long)]
+        markers: PathBuf,
+        /// EMG CSV `time,right_biceps,left_biceps` on the same clock, normalised to [0, 1].
+        #[arg(long)]
+        emg: PathBuf,
+        /// Motive marker names: `right_shoulder=NAME,right_elbow=NAME,right_hand=NAME,
+        /// left_shoulder=NAME,left_elbow=NAME,left_hand=NAME`.
+        #[arg(long)]
+        map: String,
+        /// Demonstration axes from Motive axes (Motive's default is y up).
+        #[arg(long, default_value = "x=z,y=x,z=y")]
+        axes: String,
+        /// Longest occlusion gap, in frames, filled by linear interpolation.
+        #[arg(long, default_value_t = 5)]
+        max_gap: usize,
+        /// Recording to write, e.g. `trial_01_120hz.csv`.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -83,10 +128,100 @@ fn print_limits(l: &RobotLimits) {
     );
 }
 
+fn run_learn(
+    demos: &Path,
+    out: &Path,
+    rate_hz: u32,
+    plot_dir: Option<&Path>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let start = Instant::now();
+    let settings = LearnSettings {
+        rate_hz,
+        ..LearnSettings::default()
+    };
+    let learned = learn_with_data(demos, &settings)?;
+    let model = &learned.model;
+    // Refuse to write a file this build could not load back.
+    let runtime = model.build()?;
+    std::fs::write(out, model.to_json())?;
+    println!(
+        "learned from trials {:?} at {} Hz: trajectory GMM {} components ({} EM iterations), \
+         stiffness GMM {} components ({} iterations), KMP {} points; wrote {} in {:.3} s",
+        model.provenance.trials,
+        rate_hz,
+        model.trajectory.components.len(),
+        model.trajectory.iterations,
+        model.stiffness.gmm.components.len(),
+        model.stiffness.gmm.iterations,
+        model.kmp.inputs.len(),
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    for note in &learned.notes {
+        println!("note: {note}");
+    }
+    if let Some(dir) = plot_dir {
+        let start = Instant::now();
+        let files = plot::write_figures(dir, &runtime, &learned.trials, settings.window)?;
+        for f in &files {
+            println!("wrote {}", f.display());
+        }
+        println!("figures in {:.3} s", start.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+fn run_import(
+    markers: &Path,
+    emg: &Path,
+    map: &str,
+    axes: &str,
+    max_gap: usize,
+    out: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let names = MarkerNames::parse(map)?;
+    let axes = AxisMap::parse(axes)?;
+    let frames = read_motive(markers, &names, &axes, max_gap)?;
+    let rec = merge(markers, &frames, &read_emg(emg)?)?;
+    let comment = format!(
+        "imported from {} and {} by softcatch {}",
+        markers.display(),
+        emg.display(),
+        env!("CARGO_PKG_VERSION")
+    );
+    std::fs::write(out, recording_csv(&rec, &comment))?;
+    println!("wrote {} ({} samples)", out.display(), rec.samples.len());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Limits { robot } => print_limits(RobotLimits::for_model(robot.into())),
+        Command::Learn {
+            demos,
+            out,
+            rate_hz,
+            plot,
+        } => {
+            if let Err(e) = run_learn(&demos, &out, rate_hz, plot.as_deref()) {
+                eprintln!("softcatch learn: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        Command::ImportMotive {
+            markers,
+            emg,
+            map,
+            axes,
+            max_gap,
+            out,
+        } => {
+            if let Err(e) = run_import(&markers, &emg, &map, &axes, max_gap, &out) {
+                eprintln!("softcatch import-motive: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
     }
     ExitCode::SUCCESS
 }
