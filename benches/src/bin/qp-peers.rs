@@ -111,7 +111,11 @@ fn peer_python() -> PathBuf {
         return PathBuf::from(p);
     }
     let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("peers/.venv/bin/python");
-    if venv.exists() { venv } else { PathBuf::from("python3") }
+    if venv.exists() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    }
 }
 
 fn run_osqp(problem: &Path) -> Result<Value, String> {
@@ -240,11 +244,19 @@ fn main() {
             "perturbed": sc.noise.is_some(), "solvers": solvers,
         }));
     }
-    let doc = json!({ "sequences": out_seqs });
+    let doc = json!({
+        "sequences": out_seqs,
+        "planner_bytes": size_of::<softcatch_core::plan::Planner<{ softcatch_benches::sequences::CAPACITY }>>(),
+    });
     if as_json {
         println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
         return;
     }
+    println!(
+        "Planner<{}> state: {} KiB",
+        softcatch_benches::sequences::CAPACITY,
+        doc["planner_bytes"].as_u64().unwrap_or(0) / 1024
+    );
     for s in &out_seqs {
         println!(
             "\n{}  (Δt = {} ms, first horizon {} steps, perturbed: {}) — all six axes per tick",

@@ -33,10 +33,26 @@
 //! iterating at all.
 //!
 //! # Cost and memory
-//! Per ADMM iteration, T steps of: backward pass ≈ 14 flops, forward rollout and the three
-//! row updates ≈ 30 flops — about 45·T flops (≈ 18 000 for T = 400), no division. A
-//! termination check costs ≈ 30·T, a polish ≈ 80·T, a ρ refactorisation ≈ 20·N. Memory is
-//! fixed by the capacity N: 14·N + O(1) doubles per axis, 57 KiB for N = 512.
+//! Per ADMM iteration, for each of the T stages: the backward pass ≈ 16 flops, the forward
+//! rollout with the three row updates ≈ 35 flops (three divisions by ρ) — about 50·T flops,
+//! 20 000 for T = 400. The Riccati gain rebuild (at the start of a solve and whenever a ρ or the
+//! set of strongly weighted rows changes) ≈ 20·T, a termination check ≈ 30·T, one polish round
+//! (exact solve, multiplier sweep, active-set check) ≈ 100·T. A solve costs at most
+//! `max_iter` iterations, `max_iter / check_interval` checks and `polish_rounds` rounds per
+//! polish attempt: bounded, whatever the data.
+//!
+//! Memory is fixed by the capacity N: 15·N doubles and 3·N bytes per axis — 61.5 KiB for
+//! N = 512 (a six-axis [`crate::plan::Planner`] with its object arrays: about 400 KiB).
+//!
+//! # What was measured (`cargo run --release -p softcatch-benches --bin qp-peers`)
+//! On the closed-loop catch of DESIGN §4 (six axes per tick, horizon to the floor), after the
+//! cold first tick almost every tick needs no ADMM iteration: the warm start's active set,
+//! corrected by at most a few polish rounds, is the exact optimum (max |Δv| against tight
+//! Clarabel ≈ 1e-8 nominal, ≈ 2e-5 with a noisy object estimate). A single ρ with OSQP's rule
+//! converged slowly; per-class ρ balanced by that rule, and per-row ρ (a row away from its
+//! bound gets 1e-3 of its class's ρ), took 500 random instances from 122 unconverged within
+//! 4000 iterations to 13. The cold first tick is the exception (≈ 100 iterations on the
+//! vertical axis).
 //!
 //! [`riccati`]: self#formulation-design-4
 

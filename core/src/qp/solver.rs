@@ -54,6 +54,12 @@ pub struct AxisSolver<const N: usize> {
     chain: [bool; N],
     /// Scratch of the polish check: stationarity terms along chains.
     aux: [f64; N],
+    /// Fingerprint of the active set the last polish started from.
+    guess_signature: u64,
+    /// Largest magnitude among the polished solution's constraint values (tolerance scale).
+    polish_scale: f64,
+    /// p_T of the polished solution.
+    polish_end: f64,
     /// Length of the stored solution (0: cold).
     horizon: usize,
     info: Info,
@@ -86,6 +92,9 @@ impl<const N: usize> AxisSolver<N> {
             modes: [0; N],
             chain: [false; N],
             aux: [0.0; N],
+            guess_signature: 0,
+            polish_scale: 0.0,
+            polish_end: 0.0,
             horizon: 0,
             info: Info::default(),
         };
@@ -225,10 +234,10 @@ impl<const N: usize> AxisSolver<N> {
         // Cold, the first guess is the active set of the bound-respecting rollout that follows
         // the object (see `extend_warm_start`); the rounds correct it.
         if self.settings.polish == Polish::Eager {
-            last_polish_signature = Some(self.active_signature(t));
             if self.try_polish(data) {
                 return &self.info;
             }
+            last_polish_signature = Some(self.guess_signature);
         }
 
         self.classify_rows();
@@ -542,12 +551,9 @@ impl<const N: usize> AxisSolver<N> {
 
     /// A cheap fingerprint of the active-set guess, so an unchanged guess is not re-polished.
     fn active_signature(&self, t: usize) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for k in 0..t {
-            let code = u64::from(encode(self.stage(k)));
-            h = (h ^ code).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        h
+        (0..t).fold(SIGNATURE_SEED, |h, k| {
+            signature_step(h, encode(self.stage(k)))
+        })
     }
 
     /// Solution polishing (OSQP §5.4), refined by primal–dual active-set rounds: guess the
@@ -559,9 +565,13 @@ impl<const N: usize> AxisSolver<N> {
     /// within tolerance. On success the iterate is replaced and `info` is final.
     fn try_polish(&mut self, data: &AxisData<'_>) -> bool {
         let t = self.horizon;
+        let mut h: u64 = SIGNATURE_SEED;
         for k in 0..t {
-            self.modes[k] = encode(guess_stage(&self.z, &self.y, &self.lo, &self.hi, k));
+            let code = encode(guess_stage(&self.z, &self.y, &self.lo, &self.hi, k));
+            self.modes[k] = code;
+            h = signature_step(h, code);
         }
+        self.guess_signature = h;
         for _ in 0..self.settings.polish_rounds {
             self.info.polish_attempts += 1;
             if !self.polish_solve(data) {
@@ -638,12 +648,16 @@ impl<const N: usize> AxisSolver<N> {
             &mut self.chain[..t],
         );
         let (mut p, mut vprev) = (data.position, data.velocity);
+        let mut scale = 0.0_f64;
         for k in 0..t {
             let u = kp[k] * p + kv[k] * vprev + kap[k];
             p += dt * u;
+            scale = scale.max(u.abs()).max(p.abs()).max((u - vprev).abs());
             vprev = u;
             self.kappa[k] = u;
         }
+        self.polish_scale = scale;
+        self.polish_end = p;
         consistent
     }
 
@@ -657,22 +671,14 @@ impl<const N: usize> AxisSolver<N> {
         let w = self.config.weights;
         let c_p = w.beta - w.gamma;
 
-        let (mut p, mut vprev) = (data.position, data.velocity);
-        let mut scale_p = 0.0_f64;
-        for k in 0..t {
-            let u = self.kappa[k];
-            p += dt * u;
-            scale_p = scale_p.max(u.abs()).max(p.abs()).max((u - vprev).abs());
-            vprev = u;
-        }
-        let eps_prim = self.settings.eps_abs + self.settings.eps_rel * scale_p;
+        let eps_prim = self.settings.eps_abs + self.settings.eps_rel * self.polish_scale;
 
         // Backward: g_k = ∇f_k + Δt Σ_{j≥k} y_p,j (the stationarity terms other than the rate
         // and velocity multipliers of stages k and k + 1), then the multipliers.
         let (mut s, mut s_y) = (0.0, 0.0);
         let mut y_rate_next = 0.0;
         let mut grad_norm = 0.0_f64;
-        let mut p_next = p;
+        let mut p_next = self.polish_end;
         // An open chain: (top stage, y_rate of the stage after the top).
         let mut open: Option<(usize, f64)> = None;
         for k in (0..t).rev() {
@@ -794,11 +800,15 @@ impl<const N: usize> AxisSolver<N> {
     fn polish_accept(&mut self, data: &AxisData<'_>, viol: f64, dual: f64) {
         let t = self.horizon;
         let dt = self.config.dt;
+        let w = self.config.weights;
+        let mut cost = 0.0;
         let (mut vprev, mut p) = (data.velocity, data.position);
         for k in 0..t {
             let u = self.kappa[k];
             self.x[k] = u;
             p += dt * u;
+            let (dv, dp) = (u - data.object_velocity[k], p - data.object_position[k]);
+            cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
             let vals = [u - vprev, u, p];
             vprev = u;
             let active = active_rows(decode(self.modes[k], &self.lo, &self.hi));
@@ -821,7 +831,7 @@ impl<const N: usize> AxisSolver<N> {
         self.info.polish = PolishStatus::Success;
         self.info.prim_res = viol;
         self.info.dual_res = dual;
-        self.info.objective = objective(&self.config, data, &self.x[..t]);
+        self.info.objective = 0.5 * cost;
     }
 
     /// Makes the iterate executable: a rollout that keeps every rate and velocity bound
@@ -848,6 +858,13 @@ impl<const N: usize> AxisSolver<N> {
             }
         }
     }
+}
+
+const SIGNATURE_SEED: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// One FNV-1a step over a stage code.
+fn signature_step(h: u64, code: u8) -> u64 {
+    (h ^ u64::from(code)).wrapping_mul(0x0000_0100_0000_01b3)
 }
 
 /// What a polish check concluded.
