@@ -73,8 +73,10 @@ pub enum Polish {
     Off,
     /// After ADMM has converged, as in OSQP.
     AtTermination,
-    /// Before the first iteration (on the warm-start active set) and at every termination
-    /// check; the solve ends at the first polish that passes the optimality checks.
+    /// Before the first iteration (on the warm-start active set), then whenever ADMM's
+    /// active-set guess has stayed the same over a check interval and was not polished yet,
+    /// and at convergence; the solve ends at the first polish that passes the optimality
+    /// checks.
     Eager,
 }
 

@@ -231,6 +231,7 @@ impl<const N: usize> AxisSolver<N> {
         self.horizon = t;
 
         let mut last_polish_signature = None;
+        let mut previous_signature = None;
         // Cold, the first guess is the active set of the bound-respecting rollout that follows
         // the object (see `extend_warm_start`); the rounds correct it.
         if self.settings.polish == Polish::Eager {
@@ -263,10 +264,16 @@ impl<const N: usize> AxisSolver<N> {
                 Polish::Off => false,
                 Polish::AtTermination => converged,
                 Polish::Eager => {
+                    // Polish once ADMM has settled on an active set: the same guess at two
+                    // checks in a row, and not the one polished last.
                     let sig = self.active_signature(t);
+                    let stable = previous_signature == Some(sig);
+                    previous_signature = Some(sig);
                     let fresh = last_polish_signature != Some(sig);
-                    last_polish_signature = Some(sig);
-                    converged || fresh
+                    if stable && fresh {
+                        last_polish_signature = Some(sig);
+                    }
+                    converged || (stable && fresh)
                 }
             };
             if polish_now && self.try_polish(data) {
