@@ -12,7 +12,7 @@
 //!
 //! [`InputError`] is the shared vocabulary for bad values; each module's own error type wraps it
 //! and adds what only that module can detect. The checks [`finite`], [`all_finite`],
-//! [`positive`] and [`in_range`] build it, here and in the host-side crates.
+//! [`positive`], [`non_negative`] and [`in_range`] build it, here and in the host-side crates.
 
 use core::fmt;
 
@@ -117,6 +117,11 @@ pub fn positive(field: &'static str, x: f64) -> Result<f64, InputError> {
     } else {
         Err(InputError::NotPositive { field, value: x })
     }
+}
+
+/// `Ok(x)` if `x` is finite and not negative.
+pub fn non_negative(field: &'static str, x: f64) -> Result<f64, InputError> {
+    in_range(field, x, 0.0, f64::MAX)
 }
 
 /// `Ok(x)` if `x` is finite and `min ≤ x ≤ max`.

@@ -18,7 +18,7 @@ use core::fmt;
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::error::{InputError, all_finite, finite, positive};
+use crate::error::{InputError, all_finite, finite, non_negative, positive};
 use crate::predict::{Ballistic, Crossing};
 use crate::qp::{
     AxisConfig, AxisData, AxisLimits, AxisSolver, Info, Settings, SetupError, Weights,
@@ -125,16 +125,7 @@ impl PlannerConfig {
     pub fn validate(&self) -> Result<(), PlanError> {
         positive("planner.dt", self.dt)?;
         finite("planner.floor_height", self.floor_height)?;
-        finite("planner.object_radius", self.object_radius)?;
-        if self.object_radius < 0.0 {
-            return Err(InputError::OutOfRange {
-                field: "planner.object_radius",
-                value: self.object_radius,
-                min: 0.0,
-                max: f64::MAX,
-            }
-            .into());
-        }
+        non_negative("planner.object_radius", self.object_radius)?;
         positive("planner.rotation_range", self.rotation_range)?;
         all_finite("planner.workspace_min", &self.workspace_min)?;
         all_finite("planner.workspace_max", &self.workspace_max)?;

@@ -3,7 +3,20 @@
 
 use rand::Rng;
 use softcatch_benches::sequences::{AxisRecord, EstimateNoise, Scenario, run};
-use softcatch_core::qp::{AxisConfig, AxisLimits, Weights};
+use softcatch_core::qp::{AxisConfig, AxisLimits, AxisSolver, Settings, Weights};
+
+/// Horizon capacity of the test solvers.
+pub const CAPACITY: usize = 512;
+
+/// A solver with the default settings but a generous iteration cap (4000), for instances
+/// solved cold where the test is about the answer rather than the time.
+pub fn patient_solver(config: AxisConfig) -> Box<AxisSolver<CAPACITY>> {
+    let settings = Settings {
+        max_iter: 4000,
+        ..Settings::default()
+    };
+    Box::new(AxisSolver::new(config, settings).expect("valid test configuration"))
+}
 
 /// Problems recorded from closed-loop catches with random drop heights (0.15–0.45 m), lateral
 /// offsets (±5 cm), initial EE velocities (±0.3 m/s), half of them with the noisy object

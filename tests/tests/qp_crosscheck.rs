@@ -5,10 +5,8 @@
 use clarabel::solver::SolverStatus;
 use rand::{SeedableRng, rngs::StdRng};
 use softcatch_benches::clarabel_ref::{Accuracy, solve_axis};
-use softcatch_core::qp::{AxisConfig, AxisData, AxisSolver, Settings, Status, objective};
+use softcatch_core::qp::{AxisConfig, AxisData, Status, objective};
 use softcatch_tests::qp_cases;
-
-const CAP: usize = 512;
 
 fn compare(label: &str, config: &AxisConfig, data: &AxisData<'_>, ours: &[f64]) -> f64 {
     let r = solve_axis(config, data, Accuracy::Tight);
@@ -68,11 +66,7 @@ fn random_box_qps_match_clarabel_or_say_they_did_not_converge() {
             object_velocity: &vo,
             object_position: &po,
         };
-        let settings = Settings {
-            max_iter: 4000,
-            ..Settings::default()
-        };
-        let mut s: Box<AxisSolver<CAP>> = Box::new(AxisSolver::new(config, settings).unwrap());
+        let mut s = qp_cases::patient_solver(config);
         let info = *s.solve(&data);
         let label = format!("random case {case}");
         match info.status {

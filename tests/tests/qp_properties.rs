@@ -15,7 +15,7 @@ use softcatch_core::{InputError, Pose, Twist};
 use softcatch_tests::alloc::assert_no_alloc;
 use softcatch_tests::qp_cases;
 
-const CAP: usize = 512;
+const CAP: usize = qp_cases::CAPACITY;
 
 fn solver(config: AxisConfig) -> Box<AxisSolver<CAP>> {
     Box::new(AxisSolver::new(config, Settings::default()).unwrap())
@@ -59,16 +59,7 @@ fn unreachable_position_box_is_infeasible_for_both_solvers() {
             object_velocity: &vo,
             object_position: &po,
         };
-        let mut s = Box::new(
-            AxisSolver::<CAP>::new(
-                config,
-                Settings {
-                    max_iter: 4000,
-                    ..Settings::default()
-                },
-            )
-            .unwrap(),
-        );
+        let mut s = qp_cases::patient_solver(config);
         let info = *s.solve(&data);
         assert_eq!(
             info.status,
@@ -200,16 +191,7 @@ fn kkt_conditions_hold_at_returned_solutions() {
             object_velocity: &vo,
             object_position: &po,
         };
-        let mut s = Box::new(
-            AxisSolver::<CAP>::new(
-                config,
-                Settings {
-                    max_iter: 4000,
-                    ..Settings::default()
-                },
-            )
-            .unwrap(),
-        );
+        let mut s = qp_cases::patient_solver(config);
         if s.solve(&data).status == Status::Solved {
             check_kkt(&format!("random case {case}"), &config, &data, &s);
             checked += 1;

@@ -1,6 +1,6 @@
 //! The per-axis velocity-matching problem (paper eq. 5, DESIGN §4).
 
-use crate::error::{InputError, all_finite, finite, positive};
+use crate::error::{InputError, all_finite, finite, non_negative, positive};
 
 use super::settings::SetupError;
 
@@ -59,26 +59,8 @@ impl AxisConfig {
     pub fn validate(&self) -> Result<(), SetupError> {
         let w = &self.weights;
         positive("weights.alpha", w.alpha)?;
-        finite("weights.beta", w.beta)?;
-        finite("weights.gamma", w.gamma)?;
-        if w.beta < 0.0 {
-            return Err(InputError::OutOfRange {
-                field: "weights.beta",
-                value: w.beta,
-                min: 0.0,
-                max: f64::MAX,
-            }
-            .into());
-        }
-        if w.gamma < 0.0 {
-            return Err(InputError::OutOfRange {
-                field: "weights.gamma",
-                value: w.gamma,
-                min: 0.0,
-                max: f64::MAX,
-            }
-            .into());
-        }
+        non_negative("weights.beta", w.beta)?;
+        non_negative("weights.gamma", w.gamma)?;
         if w.gamma > w.beta {
             return Err(SetupError::NonConvex {
                 gamma: w.gamma,
