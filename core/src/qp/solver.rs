@@ -22,9 +22,10 @@ struct Residuals {
 
 /// OSQP-style ADMM solver for one axis with capacity for horizons of up to `N` steps.
 ///
-/// Owns all of its working memory (about 14·N doubles); `solve` neither allocates nor panics,
-/// and its cost is bounded by `settings.max_iter` iterations of O(T) work plus at most
-/// `max_updates` O(N) refactorisations.
+/// Owns all of its working memory (15·N doubles and 3·N bytes); `solve` neither allocates nor
+/// panics, and its cost is bounded: at most `settings.max_iter` iterations of O(T) work, one
+/// O(T) termination check and gain rebuild per `check_interval` iterations, and
+/// `polish_rounds` O(T) rounds per polish attempt.
 #[derive(Debug, Clone)]
 pub struct AxisSolver<const N: usize> {
     settings: Settings,
@@ -135,7 +136,7 @@ impl<const N: usize> AxisSolver<N> {
         }
     }
 
-    /// Forgets the stored solution: the next solve starts cold from x = z = y = 0.
+    /// Forgets the stored solution: the next solve starts cold (see `extend_warm_start`).
     pub fn cold_start(&mut self) {
         self.horizon = 0;
         self.x = [0.0; N];
@@ -164,7 +165,8 @@ impl<const N: usize> AxisSolver<N> {
         self.horizon = t - steps;
     }
 
-    /// Changes ρ (clamped to the settings' bounds) and refactorises.
+    /// Changes the class ρ (clamped to the settings' bounds); the Riccati gains follow at the
+    /// next solve or ρ update.
     pub fn set_rho(&mut self, rho: [f64; CLASSES]) {
         for (r, new) in self.rho.iter_mut().zip(rho) {
             if new.is_finite() {
