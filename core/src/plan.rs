@@ -374,14 +374,20 @@ impl<const N: usize> Planner<N> {
             (steps as usize).max(1)
         };
 
-        for k in 0..t {
-            let s0 = object.state_at(since + k as f64 * dt);
-            let s1 = object.state_at(since + (k + 1) as f64 * dt);
-            for i in 0..3 {
-                self.object_velocity[i][k] = s0.velocity[i];
-                self.object_position[i][k] = s1.position[i];
+        // One state per step: step k gives v_o,k and, to the previous entry, p_o,k.
+        for k in 0..=t {
+            let s = object.state_at(since + k as f64 * dt);
+            if k < t {
+                for i in 0..3 {
+                    self.object_velocity[i][k] = s.velocity[i];
+                }
             }
-            self.object_position[2][k] = bottom(s1.position.z);
+            if k > 0 {
+                for i in 0..3 {
+                    self.object_position[i][k - 1] = s.position[i];
+                }
+                self.object_position[2][k - 1] = bottom(s.position.z);
+            }
         }
 
         // Warm start: shift each axis by the steps elapsed since the last plan.
