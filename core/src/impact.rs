@@ -243,7 +243,7 @@ fn factorise(mass: &Matrix7) -> Result<Cholesky<f64, nalgebra::Const<JOINTS>>, I
 }
 
 /// M⁻¹Jᵀ (7×6) and Λ⁻¹ = J M⁻¹ Jᵀ (6×6) for a given Jacobian and mass matrix.
-fn mobility_matrices(
+pub(crate) fn mobility_matrices(
     jacobian: &Matrix6x7,
     mass: &Matrix7,
 ) -> Result<(SMatrix<f64, JOINTS, 6>, Matrix6<f64>), ImpactError> {

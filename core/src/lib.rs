@@ -17,6 +17,8 @@
 //! - [`predict`]: ballistic object prediction.
 //! - [`qp`]: the velocity-matching QP and its OSQP-style ADMM solver.
 //! - [`plan`]: the receding-horizon planner over six axes and the catching point.
+//! - [`control`]: the Cartesian impedance law with variable stiffness, damping design, null-space
+//!   posture term and torque/torque-rate saturation.
 //! - [`learn`]: learning from human demonstrations: arm stiffness, vech encoding, GMR, KMP.
 //! - [`error`]: the error and status conventions shared by every module.
 //!
@@ -59,6 +61,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod control;
 pub mod error;
 pub mod impact;
 pub mod learn;
