@@ -7,15 +7,16 @@ use softcatch_core::control::{
     CartesianImpedance, ControlStatus, ControllerConfig, DampingDesign, Gains, Target,
     orientation_error,
 };
+use softcatch_core::limits::{LimitKind, RobotLimits};
 use softcatch_core::{Pose, Vector7};
 use softcatch_fixtures::ball::BallState;
-use softcatch_fixtures::{Plant, PlantConfig, RunStatus};
+use softcatch_fixtures::{Plant, PlantConfig, RunStatus, StopReason};
 
-/// A ball far from the plate, so that it plays no part.
+/// A ball far from the plate, so that it plays no part (it needs 14 s to reach the floor).
 fn no_ball() -> PlantConfig {
     PlantConfig {
         ball0: BallState {
-            position: Vector3::new(-3.0, -3.0, 100.0),
+            position: Vector3::new(-3.0, -3.0, 1000.0),
             ..BallState::default()
         },
         ..PlantConfig::default()
@@ -221,5 +222,93 @@ fn comes_to_rest_at_an_offset_target() {
         assert!(r.energy_end < 0.25 * r.energy_start, "{r:?}");
         assert!(r.peak_torque_ratio < 0.95 + 1e-12, "{r:?}");
         assert_eq!(r.not_nominal, 0);
+    }
+}
+
+#[test]
+fn stiffness_switches_are_smooth_and_stable() {
+    // 750 N/m, then at once a full SPD stiffness like the learned HVS right after contact
+    // (principal values 80, 250, 600 N/m on rotated axes), then back: the command moves at
+    // most one rate step per tick and the arm settles at the target under each.
+    let mut plant = Plant::new(no_ball()).unwrap();
+    let config = ControllerConfig::default();
+    let mut control = CartesianImpedance::new(config).unwrap();
+    let s0 = plant.observation().robot;
+    let target = Target {
+        pose: Pose::new(
+            s0.ee_pose.position + Vector3::new(0.0, 0.02, -0.03),
+            s0.ee_pose.orientation,
+        ),
+        posture: s0.q,
+        ..Target::default()
+    };
+    let r = UnitQuaternion::from_euler_angles(0.3, -0.5, 0.8).to_rotation_matrix();
+    let soft = Gains::new(
+        r * nalgebra::Matrix3::from_diagonal(&Vector3::new(80.0, 250.0, 600.0)) * r.transpose(),
+    );
+    let phases = [
+        (Gains::default(), 2500),
+        (soft, 3000),
+        (Gains::default(), 2500),
+    ];
+    for (gains, ticks) in phases {
+        for tick in 0..ticks {
+            let out = control.compute(&plant.observation().robot, &target, &gains);
+            assert_eq!(out.status, ControlStatus::Nominal);
+            let obs = plant.step(Some(&out.torque));
+            assert_eq!(obs.status, RunStatus::Running, "tick {tick}");
+        }
+        let s = plant.observation().robot;
+        let error = (target.pose.position - s.ee_pose.position).norm();
+        let speed = s.ee_twist().linear.norm();
+        println!(
+            "after {ticks} ticks under K_t diagonal {:?}: error {error:.2e} m, speed {speed:.2e} m/s",
+            gains.translational.diagonal().as_slice()
+        );
+        assert!(error < 1e-3, "{error}");
+        assert!(speed < 1e-3, "{speed}");
+    }
+}
+
+#[test]
+fn a_ball_dropped_on_the_held_plate() {
+    // The paper's FP-IC baseline in its simplest form: hold the catch pose with 750 N/m and
+    // let the default ball fall 0.27 m onto the plate. Whatever the robot's safety does, the
+    // commands themselves never break its torque or torque-rate limits.
+    let mut plant = Plant::new(PlantConfig::default()).unwrap();
+    let mut control = CartesianImpedance::new(ControllerConfig::default()).unwrap();
+    let s0 = plant.observation().robot;
+    let target = Target {
+        pose: s0.ee_pose,
+        posture: s0.q,
+        ..Target::default()
+    };
+    let (mut peak_force, mut peak_ratio, mut contact_ticks) = (0.0_f64, 0.0_f64, 0);
+    let tau_max = RobotLimits::PANDA.tau_max();
+    let mut status = RunStatus::Running;
+    for _ in 0..1500 {
+        let out = control.compute(&plant.observation().robot, &target, &Gains::default());
+        peak_ratio = peak_ratio.max(out.torque.component_div(&tau_max).amax());
+        let obs = plant.step(Some(&out.torque));
+        peak_force = peak_force.max(-obs.wrench.force.z);
+        contact_ticks += usize::from(obs.truth.in_contact);
+        status = obs.status;
+        if status != RunStatus::Running {
+            break;
+        }
+    }
+    let s = plant.observation();
+    println!(
+        "held plate: status {status:?}, peak sensor force {peak_force:.1} N, peak |τ|/τ_max {peak_ratio:.3}, \
+         {contact_ticks} ticks in contact, plate sag {:.1} mm",
+        (s0.ee_pose.position.z - s.robot.ee_pose.position.z) * 1e3
+    );
+    assert!(contact_ticks > 0, "the ball must reach the plate");
+    assert!(peak_force > 3.0);
+    if let RunStatus::Stopped(StopReason::Limit(v)) = status {
+        assert!(
+            !matches!(v.kind, LimitKind::Torque | LimitKind::TorqueRate),
+            "the controller broke a command limit: {v:?}"
+        );
     }
 }
