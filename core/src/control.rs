@@ -79,14 +79,14 @@ pub struct ControllerConfig {
     /// drifting over a catch, small beside the task torques (≈ 750 N/m × 0.5 m lever).
     pub null_space_stiffness: f64,
     /// Null-space posture damping d_n, Nm·s/rad. Default 2√k_n ≈ 6.3 (critical for unit
-    /// inertia; the self-motion's inertia is larger, so this is overdamped in practice).
+    /// inertia).
     pub null_space_damping: f64,
     /// Commanded torques are clamped to this fraction of τ_max. Default 0.95.
     pub torque_fraction: f64,
     /// Torque changes per period are clamped to this fraction of dτ_max·period, strictly below
     /// one. Default 0.95, i.e. 0.95 Nm per 1 ms tick: the FR3 protocol quantises torques to f32
-    /// (a relative error of 6e-8, ≤ 1e-5 Nm at 87 Nm) and the robot differentiates commands
-    /// with its own clock, so the margin covers rounding with room to spare.
+    /// (a relative error of 6e-8, ≤ 1e-5 Nm at 87 Nm), so 0.05 Nm covers the rounding of two
+    /// consecutive commands many times over.
     pub torque_rate_fraction: f64,
     /// Λ⁻¹ counts as ill-conditioned when its smallest Cholesky pivot squared falls below this
     /// fraction of its trace. Default 1e-6 (a reflected mass a million times the lightest

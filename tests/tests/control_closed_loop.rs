@@ -139,6 +139,12 @@ fn run(
     }
 }
 
+/// Holds the initial pose of `config` for 3 s with the default law.
+fn hold_for_3_s(config: PlantConfig) -> Run {
+    let zero = Vector3::zeros();
+    run(config, zero, zero, DampingDesign::ElementWise, 3000)
+}
+
 #[test]
 fn holds_the_pose_after_a_push() {
     // The arm starts moving at up to 0.3 rad/s per joint; torques can only build up at the
@@ -147,13 +153,7 @@ fn holds_the_pose_after_a_push() {
         dq0: Vector7::from([0.2, -0.2, 0.2, 0.2, -0.3, 0.3, 0.3]),
         ..no_ball()
     };
-    let r = run(
-        config,
-        Vector3::zeros(),
-        Vector3::zeros(),
-        DampingDesign::ElementWise,
-        3000,
-    );
+    let r = hold_for_3_s(config);
     println!("push: {r:#?}");
     assert!(r.energy_start > 0.05, "the push must inject energy: {r:?}");
     assert!(r.final_position_error < 1e-4, "{r:?}");
@@ -175,13 +175,7 @@ fn holds_the_pose_under_model_mismatch() {
         },
         ..no_ball()
     };
-    let r = run(
-        config,
-        Vector3::zeros(),
-        Vector3::zeros(),
-        DampingDesign::ElementWise,
-        3000,
-    );
+    let r = hold_for_3_s(config);
     println!("mismatch: {r:#?}");
     assert!(r.final_position_error > 1e-5, "a mismatch must show: {r:?}");
     assert!(r.final_position_error < MISMATCH_SAG, "{r:?}");
