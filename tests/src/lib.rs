@@ -4,8 +4,10 @@
 //!   check every real-time entry point is held to.
 //! - [`random`]: seeded generators of robot-like test data.
 //! - [`qp_cases`]: instances of the velocity-matching QP for cross-checks.
+//! - [`sim`]: pieces of closed-loop runs on the fixture.
 #![deny(missing_docs)]
 
 pub mod alloc;
 pub mod qp_cases;
 pub mod random;
+pub mod sim;

@@ -9,19 +9,8 @@ use softcatch_core::control::{
 };
 use softcatch_core::limits::{LimitKind, RobotLimits};
 use softcatch_core::{Pose, Vector7};
-use softcatch_fixtures::ball::BallState;
 use softcatch_fixtures::{Plant, PlantConfig, RunStatus, StopReason};
-
-/// A ball far from the plate, so that it plays no part (it needs 14 s to reach the floor).
-fn no_ball() -> PlantConfig {
-    PlantConfig {
-        ball0: BallState {
-            position: Vector3::new(-3.0, -3.0, 1000.0),
-            ..BallState::default()
-        },
-        ..PlantConfig::default()
-    }
-}
+use softcatch_tests::sim::no_ball;
 
 /// What one closed-loop run measured.
 #[derive(Debug)]

@@ -13,6 +13,7 @@ use softcatch_core::control::{
 use softcatch_core::limits::RobotLimits;
 use softcatch_core::{InputError, Matrix6x7, Matrix7, Pose, RobotState, Twist, Vector6, Vector7};
 use softcatch_tests::random;
+use softcatch_tests::sim::impedance;
 
 /// J = [I₆ | 0]: joint i moves EE axis i, joint 7 moves nothing. With M = I the null space is
 /// joint 7 alone.
@@ -393,11 +394,7 @@ fn a_singular_arm_drops_the_posture_term() {
         DampingDesign::ElementWise,
         DampingDesign::DoubleDiagonalisation,
     ] {
-        let mut c = CartesianImpedance::new(ControllerConfig {
-            damping,
-            ..ControllerConfig::default()
-        })
-        .unwrap();
+        let mut c = impedance(damping);
         let out = settled(&mut c, &s, &t, &gains());
         assert_eq!(out.status, ControlStatus::NearSingular);
         assert_eq!(

@@ -12,6 +12,7 @@ use softcatch_core::limits::RobotLimits;
 use softcatch_core::{Pose, RobotState, Twist, Vector7};
 use softcatch_tests::alloc::assert_no_alloc;
 use softcatch_tests::random;
+use softcatch_tests::sim::impedance;
 
 /// Calls per damping design.
 const CALLS: usize = 100_000;
@@ -214,11 +215,7 @@ fn compute_does_not_allocate() {
         DampingDesign::ElementWise,
         DampingDesign::DoubleDiagonalisation,
     ] {
-        let mut c = CartesianImpedance::new(ControllerConfig {
-            damping,
-            ..ControllerConfig::default()
-        })
-        .unwrap();
+        let mut c = impedance(damping);
         let faults = assert_no_alloc("CartesianImpedance::compute", || {
             inputs
                 .iter()
