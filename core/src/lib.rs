@@ -19,6 +19,7 @@
 //! - [`plan`]: the receding-horizon planner over six axes and the catching point.
 //! - [`control`]: the Cartesian impedance law with variable stiffness, damping design, null-space
 //!   posture term and torque/torque-rate saturation.
+//! - [`contact`]: contact detection from the wrist F/T sensor, the plate's inertial load removed.
 //! - [`learn`]: learning from human demonstrations: arm stiffness, vech encoding, GMR, KMP.
 //! - [`error`]: the error and status conventions shared by every module.
 //!
@@ -61,6 +62,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod contact;
 pub mod control;
 pub mod error;
 pub mod impact;
