@@ -17,6 +17,9 @@
 //! - [`predict`]: ballistic object prediction.
 //! - [`qp`]: the velocity-matching QP and its OSQP-style ADMM solver.
 //! - [`plan`]: the receding-horizon planner over six axes and the catching point.
+//! - [`control`]: the Cartesian impedance law with variable stiffness, damping design, null-space
+//!   posture term and torque/torque-rate saturation.
+//! - [`contact`]: contact detection from the wrist F/T sensor, the plate's inertial load removed.
 //! - [`learn`]: learning from human demonstrations: arm stiffness, vech encoding, GMR, KMP.
 //! - [`error`]: the error and status conventions shared by every module.
 //!
@@ -59,6 +62,8 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod contact;
+pub mod control;
 pub mod error;
 pub mod impact;
 pub mod learn;
