@@ -20,12 +20,24 @@ pub struct Rho {
     pub position: f64,
 }
 
+/// Measured, not assumed, on three sets (`Settings::default()` otherwise; iteration cap 400 in
+/// the catches, 4000 on the random instances):
+///
+/// | ρ (rate, velocity, position) | cold first ticks of 12 varied catches: iterations (max) | 500 random instances: converged | 6 noisy 27 cm catches: unconverged solves, cold iterations |
+/// |---|---|---|---|
+/// | 10, 1, 0.001 | 2120 (150) | 476 | 0, 800 |
+/// | **300, 0.1, 0.01** | 1100 (80) | 488 | 0, 375 |
+/// | 1000, 1, 0.01 | 955 (90) | 478 | 0, 340 |
+/// | 3000, 0.1, 0.01 | 825 (70) | 492 | 1, 310 |
+///
+/// The rate rows (m/s per step, bounds of a few mm/s) want a stiff penalty, the velocity rows a
+/// soft one; the stiffest choice left a warm solve unconverged, so the default is the second.
 impl Default for Rho {
     fn default() -> Self {
         Self {
-            rate: 10.0,
-            velocity: 1.0,
-            position: 1e-3,
+            rate: 300.0,
+            velocity: 0.1,
+            position: 1e-2,
         }
     }
 }
