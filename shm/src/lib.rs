@@ -15,12 +15,16 @@
 //! Frames: `O` is the robot base frame (z up), as in softcatch-core; quaternions are stored
 //! `[x, y, z, w]` (the order of nalgebra's `coords` and of Eigen's storage).
 #![no_std]
-#![forbid(unsafe_code)]
+// With `ipc`, the workspace's `deny(unsafe_code)` applies and one module allows it for
+// iceoryx2's `unsafe trait ZeroCopySend` (see `ipc`); without it, nothing may.
+#![cfg_attr(not(feature = "ipc"), forbid(unsafe_code))]
 #![deny(missing_docs)]
 
-#[cfg(test)]
+#[cfg(any(test, feature = "ipc"))]
 extern crate std;
 
+#[cfg(feature = "ipc")]
+pub mod ipc;
 pub mod layout;
 mod log;
 mod object;

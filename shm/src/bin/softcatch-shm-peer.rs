@@ -1,0 +1,107 @@
+//! The other process of softcatch-shm's cross-process tests (feature `ipc`).
+//!
+//! `softcatch-shm-peer PREFIX COUNT` opens every channel under `PREFIX`, publishes messages
+//! 1..=COUNT of each from `ipc::test_messages`, prints `published COUNT` and then serves
+//! standard input: each line `more` publishes the next message of every channel and prints
+//! `published N`; end of input exits. While idle it keeps the publishers' connections up to
+//! date, so late subscribers get the history.
+
+use std::io::{BufRead, Write};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use softcatch_shm::ipc::{self, Channels, IpcError, test_messages as tm};
+
+struct Publishers {
+    wrench: ipc::Publisher<softcatch_shm::WrenchSample>,
+    object: ipc::Publisher<softcatch_shm::ObjectObservation>,
+    release: ipc::Publisher<softcatch_shm::ReleaseTrigger>,
+    log: ipc::Publisher<softcatch_shm::ControllerLog>,
+    status: ipc::Publisher<softcatch_shm::HostStatus>,
+}
+
+impl Publishers {
+    fn publish(&mut self, i: u64) -> Result<(), IpcError> {
+        self.wrench.publish(tm::wrench(i))?;
+        self.object.publish(tm::object(i))?;
+        self.release.publish(tm::release(i))?;
+        self.log.publish(tm::controller_log(i))?;
+        self.status.publish(tm::host_status(i))?;
+        Ok(())
+    }
+
+    fn update_connections(&self) -> Result<(), IpcError> {
+        self.wrench.update_connections()?;
+        self.object.update_connections()?;
+        self.release.update_connections()?;
+        self.log.update_connections()?;
+        self.status.update_connections()
+    }
+}
+
+fn run(prefix: &str, count: u64) -> Result<(), IpcError> {
+    let channels = Channels::new(prefix, "softcatch-shm-peer")?;
+    let (wrench, object, release, log, status) = (
+        channels.wrench()?,
+        channels.object()?,
+        channels.release()?,
+        channels.controller_log()?,
+        channels.host_status()?,
+    );
+    let mut publishers = Publishers {
+        wrench: wrench.publisher()?,
+        object: object.publisher()?,
+        release: release.publisher()?,
+        log: log.publisher()?,
+        status: status.publisher()?,
+    };
+    for i in 1..=count {
+        publishers.publish(i)?;
+    }
+    let mut next = count + 1;
+    say(&format!("published {count}"));
+
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lock().lines() {
+            let Ok(line) = line else { break };
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    loop {
+        match rx.recv_timeout(Duration::from_millis(1)) {
+            Ok(line) if line.trim() == "more" => {
+                publishers.publish(next)?;
+                say(&format!("published {next}"));
+                next += 1;
+            }
+            Ok(other) => eprintln!("softcatch-shm-peer: ignoring {other:?}"),
+            Err(mpsc::RecvTimeoutError::Timeout) => publishers.update_connections()?,
+            Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(()),
+        }
+    }
+}
+
+fn say(line: &str) {
+    let mut out = std::io::stdout().lock();
+    // A closed stdout means the test is gone; the next stdin read ends the process.
+    let _ = writeln!(out, "{line}").and_then(|()| out.flush());
+}
+
+fn main() -> std::process::ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let (Some(prefix), Some(Ok(count))) = (args.get(1), args.get(2).map(|c| c.parse::<u64>()))
+    else {
+        eprintln!("usage: softcatch-shm-peer PREFIX COUNT");
+        return std::process::ExitCode::from(2);
+    };
+    match run(prefix, count) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("softcatch-shm-peer: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,477 @@
+//! iceoryx2 shared-memory channels for the messages (feature `ipc`).
+//!
+//! Each channel's settings live in one [`ChannelSpec`] constant beside the function that opens
+//! it ([`Channels::wrench`], …), so publisher and subscribers always agree: iceoryx2 refuses to
+//! open a service whose stored settings or type name differ, which turns a mismatched build
+//! into an error at start-up instead of misread bytes.
+//!
+//! Choices that matter for the real-time path:
+//! - **Safe overflow** on every channel: a full subscriber buffer loses its oldest sample, so
+//!   a publisher in the 1 kHz loop never blocks on a slow reader; losses show up as sequence
+//!   gaps ([`Subscriber::lost`]).
+//! - **One publisher** per channel: a second one (a stale process, a wrong start script) is
+//!   refused instead of interleaving two sequence counters.
+//! - **Signal handling off** ([`SignalHandlingMode::Disabled`]): the host decides what SIGINT
+//!   and SIGTERM do (stop the robot safely first); the library installs no handlers.
+//! - **Dead-node cleanup** when [`Channels`] is created: resources of crashed processes are
+//!   removed before services are opened.
+
+use core::fmt;
+use std::format;
+use std::string::{String, ToString};
+
+use iceoryx2::port::update_connections::UpdateConnections;
+pub use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::prelude::{NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ipc};
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+
+use crate::{
+    ControllerLog, Header, HostStatus, Message, ObjectObservation, ReleaseTrigger, WrenchSample,
+};
+
+/// Marks the messages as sendable through iceoryx2 under their versioned type names.
+///
+/// `unsafe` is allowed in this module alone: `ZeroCopySend` is an `unsafe trait`.
+#[allow(unsafe_code)]
+mod zero_copy {
+    use super::*;
+
+    macro_rules! zero_copy_send {
+        ($($t:ty),+) => {$(
+            // SAFETY: the type is `#[repr(C)]` plain data of `u32`, `u64` and `f64` only, with
+            // no pointers, references or handles and no padding (checked at compile time in
+            // `layout`); every bit pattern is a valid value. The type name is versioned and
+            // bumped on any layout change, so a peer with another layout fails to connect.
+            unsafe impl ZeroCopySend for $t {
+                unsafe fn type_name() -> &'static str {
+                    <$t as Message>::TYPE_NAME
+                }
+            }
+        )+};
+    }
+
+    zero_copy_send!(
+        WrenchSample,
+        ObjectObservation,
+        ReleaseTrigger,
+        ControllerLog,
+        HostStatus
+    );
+}
+
+/// The service name prefix of the production channels.
+pub const DEFAULT_PREFIX: &str = "softcatch";
+
+/// The settings of one channel, fixed at service creation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChannelSpec {
+    /// Service name below the prefix: the service is `<prefix>/<name>`.
+    pub name: &'static str,
+    /// Samples a late subscriber receives on connecting (0: none).
+    pub history: usize,
+    /// Samples a subscriber buffers before the oldest is overwritten: the worst reader stall
+    /// the channel absorbs without loss is `subscriber_buffer / rate`.
+    pub subscriber_buffer: usize,
+    /// Subscribers the service admits.
+    pub max_subscribers: usize,
+}
+
+/// Wrench samples: 128 samples absorb an 18 ms stall at the 7 kHz of a Net F/T box, 128 ms at
+/// 1 kHz; the freshest one is what the controller uses.
+pub const WRENCH: ChannelSpec = ChannelSpec {
+    name: "wrench",
+    history: 1,
+    subscriber_buffer: 128,
+    max_subscribers: 4,
+};
+
+/// Object observations: motion capture runs at 120–360 Hz; 64 absorb 178 ms at 360 Hz.
+pub const OBJECT: ChannelSpec = ChannelSpec {
+    name: "object",
+    history: 1,
+    subscriber_buffer: 64,
+    max_subscribers: 4,
+};
+
+/// Release triggers: rare; a late subscriber sees the last one and judges it by its stamp.
+pub const RELEASE: ChannelSpec = ChannelSpec {
+    name: "release",
+    history: 1,
+    subscriber_buffer: 8,
+    max_subscribers: 4,
+};
+
+/// Controller log at 1 kHz: 2048 records absorb a 2 s logger stall (a slow disk flush); no
+/// history, a logger records from when it connects.
+pub const CONTROLLER_LOG: ChannelSpec = ChannelSpec {
+    name: "controller_log",
+    history: 0,
+    subscriber_buffer: 2048,
+    max_subscribers: 2,
+};
+
+/// Host status, a few Hz: a monitor that connects late sees the latest at once.
+pub const HOST_STATUS: ChannelSpec = ChannelSpec {
+    name: "host_status",
+    history: 1,
+    subscriber_buffer: 16,
+    max_subscribers: 4,
+};
+
+/// Every channel, for tools that open them all.
+pub const ALL_CHANNELS: [ChannelSpec; 5] = [WRENCH, OBJECT, RELEASE, CONTROLLER_LOG, HOST_STATUS];
+
+/// What failed while setting up or using a channel, with iceoryx2's own error text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcError {
+    /// What was being done, e.g. `open service softcatch/wrench`.
+    pub action: String,
+    /// iceoryx2's error.
+    pub detail: String,
+}
+
+impl fmt::Display for IpcError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.action, self.detail)
+    }
+}
+
+impl core::error::Error for IpcError {}
+
+fn failed(action: impl Into<String>) -> impl FnOnce(&dyn fmt::Debug) -> IpcError {
+    let action = action.into();
+    move |e| IpcError {
+        action,
+        detail: format!("{e:?}"),
+    }
+}
+
+/// The node of one process and the prefix its channels live under.
+#[derive(Debug)]
+pub struct Channels {
+    node: iceoryx2::node::Node<ipc::Service>,
+    prefix: String,
+    dead_nodes_cleaned: u64,
+}
+
+impl Channels {
+    /// Creates this process's node `node_name` for channels under `prefix` (normally
+    /// [`DEFAULT_PREFIX`]; tests use [`unique_test_prefix`]) and removes dead nodes' resources.
+    pub fn new(prefix: &str, node_name: &str) -> Result<Self, IpcError> {
+        let name =
+            NodeName::new(node_name).map_err(|e| failed(format!("node name {node_name:?}"))(&e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| failed(format!("create node {node_name:?}"))(&e))?;
+        let cleanup = node.try_cleanup_dead_nodes();
+        Ok(Self {
+            node,
+            prefix: prefix.to_string(),
+            dead_nodes_cleaned: cleanup.cleanups,
+        })
+    }
+
+    /// The prefix of the service names.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// Dead nodes whose resources were removed at creation.
+    pub fn dead_nodes_cleaned(&self) -> u64 {
+        self.dead_nodes_cleaned
+    }
+
+    /// The full service name of `spec` under this prefix.
+    pub fn service_name(&self, spec: &ChannelSpec) -> String {
+        format!("{}/{}", self.prefix, spec.name)
+    }
+
+    /// The wrench channel ([`WRENCH`]).
+    pub fn wrench(&self) -> Result<Channel<WrenchSample>, IpcError> {
+        self.open(WRENCH)
+    }
+
+    /// The object observation channel ([`OBJECT`]).
+    pub fn object(&self) -> Result<Channel<ObjectObservation>, IpcError> {
+        self.open(OBJECT)
+    }
+
+    /// The release trigger channel ([`RELEASE`]).
+    pub fn release(&self) -> Result<Channel<ReleaseTrigger>, IpcError> {
+        self.open(RELEASE)
+    }
+
+    /// The controller log channel ([`CONTROLLER_LOG`]).
+    pub fn controller_log(&self) -> Result<Channel<ControllerLog>, IpcError> {
+        self.open(CONTROLLER_LOG)
+    }
+
+    /// The host status channel ([`HOST_STATUS`]).
+    pub fn host_status(&self) -> Result<Channel<HostStatus>, IpcError> {
+        self.open(HOST_STATUS)
+    }
+
+    fn open<T: Message + ZeroCopySend>(&self, spec: ChannelSpec) -> Result<Channel<T>, IpcError> {
+        let full = self.service_name(&spec);
+        let name =
+            ServiceName::new(&full).map_err(|e| failed(format!("service name {full:?}"))(&e))?;
+        let service = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(spec.history)
+            .subscriber_max_buffer_size(spec.subscriber_buffer)
+            .max_subscribers(spec.max_subscribers)
+            .max_publishers(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| failed(format!("open service {full} ({})", T::TYPE_NAME))(&e))?;
+        Ok(Channel {
+            service,
+            spec,
+            name: full,
+        })
+    }
+}
+
+/// An open channel: makes its one publisher and its subscribers.
+#[derive(Debug)]
+pub struct Channel<T: Message + ZeroCopySend> {
+    service: PortFactory<ipc::Service, T, ()>,
+    spec: ChannelSpec,
+    name: String,
+}
+
+impl<T: Message + ZeroCopySend> Channel<T> {
+    /// The channel's settings.
+    pub fn spec(&self) -> &ChannelSpec {
+        &self.spec
+    }
+
+    /// The full service name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The channel's publisher; fails if another one exists.
+    pub fn publisher(&self) -> Result<Publisher<T>, IpcError> {
+        let inner = self
+            .service
+            .publisher_builder()
+            .create()
+            .map_err(|e| failed(format!("create publisher on {}", self.name))(&e))?;
+        Ok(Publisher { inner, sequence: 0 })
+    }
+
+    /// A subscriber with the channel's buffer size.
+    pub fn subscriber(&self) -> Result<Subscriber<T>, IpcError> {
+        let inner = self
+            .service
+            .subscriber_builder()
+            .buffer_size(self.spec.subscriber_buffer)
+            .create()
+            .map_err(|e| failed(format!("create subscriber on {}", self.name))(&e))?;
+        Ok(Subscriber {
+            inner,
+            last: None,
+            lost: 0,
+        })
+    }
+}
+
+/// Sends messages and numbers them.
+#[derive(Debug)]
+pub struct Publisher<T: Message + ZeroCopySend> {
+    inner: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    sequence: u64,
+}
+
+impl<T: Message + ZeroCopySend> Publisher<T> {
+    /// Sends `message` with the next sequence number (its stamp is the caller's) and returns
+    /// that number. Never blocks: a full subscriber loses its oldest sample.
+    pub fn publish(&mut self, mut message: T) -> Result<u64, IpcError> {
+        let sequence = self.sequence + 1;
+        message.header_mut().sequence = sequence;
+        self.inner
+            .send_copy(message)
+            .map_err(|e| failed("send")(&e))?;
+        self.sequence = sequence;
+        Ok(sequence)
+    }
+
+    /// The sequence number of the last message sent (0 before the first).
+    pub fn sequence(&self) -> u64 {
+        self.sequence
+    }
+
+    /// Connects subscribers that appeared since the last send and hands them the history;
+    /// call it periodically when a publisher is idle.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.inner
+            .update_connections()
+            .map_err(|e| failed("update publisher connections")(&e))
+    }
+}
+
+/// Receives messages, non-blocking, and counts the ones it never saw.
+#[derive(Debug)]
+pub struct Subscriber<T: Message + ZeroCopySend> {
+    inner: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    last: Option<Header>,
+    lost: u64,
+}
+
+impl<T: Message + ZeroCopySend> Subscriber<T> {
+    /// The oldest message not yet taken, or `None` if there is none; for loggers, which want
+    /// every message in order.
+    pub fn receive(&mut self) -> Result<Option<T>, IpcError> {
+        let Some(sample) = self.inner.receive().map_err(|e| failed("receive")(&e))? else {
+            return Ok(None);
+        };
+        let message = *sample.payload();
+        let header = *message.header();
+        if let Some(lost) = self.last.and_then(|last| header.lost_since(&last)) {
+            self.lost += lost;
+        }
+        self.last = Some(header);
+        Ok(Some(message))
+    }
+
+    /// The freshest message, dropping any older ones queued, or `None` if nothing arrived
+    /// since the last call; for the control loop, which wants the newest data only. Skipped
+    /// messages are not counted as lost.
+    pub fn latest(&mut self) -> Result<Option<T>, IpcError> {
+        let mut newest = None;
+        while let Some(sample) = self.inner.receive().map_err(|e| failed("receive")(&e))? {
+            newest = Some(*sample.payload());
+        }
+        if let Some(m) = &newest {
+            self.last = Some(*m.header());
+        }
+        Ok(newest)
+    }
+
+    /// Messages lost between those taken with [`Self::receive`] (sequence gaps: overflow or a
+    /// publisher that sent while this subscriber was not connected).
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+
+    /// The header of the last message taken.
+    pub fn last(&self) -> Option<Header> {
+        self.last
+    }
+}
+
+/// A prefix no other test, test run or process uses: `softcatch-test/<pid>-<n>-<ns>`, so
+/// parallel tests never see each other's channels.
+pub fn unique_test_prefix() -> String {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    format!("softcatch-test/{}-{n}-{nanos}", std::process::id())
+}
+
+/// Deterministic messages for round-trip tests: message `i` has every field set, each to a
+/// value that differs between fields and between messages, so a swapped, shifted or dropped
+/// field shows. The sequence number is left 0 (the publisher sets it).
+pub mod test_messages {
+    use crate::{
+        ControllerLog, Header, HostStatus, ObjectObservation, ReleaseTrigger, WrenchSample,
+    };
+
+    fn f(i: u64, field: u64, k: usize) -> f64 {
+        // Exactly representable: small integers and a binary fraction.
+        (i * 1000 + field * 10 + k as u64) as f64 + 0.25
+    }
+
+    fn arr<const N: usize>(i: u64, field: u64) -> [f64; N] {
+        core::array::from_fn(|k| f(i, field, k))
+    }
+
+    fn header(i: u64) -> Header {
+        Header::new(1_000_000_000 + i * 1_000_000, 0)
+    }
+
+    /// Wrench sample `i`.
+    pub fn wrench(i: u64) -> WrenchSample {
+        WrenchSample {
+            header: header(i),
+            force: arr(i, 1),
+            torque: arr(i, 2),
+            status: (i as u32) << 4 | WrenchSample::STATUS_TARED,
+            device_status: 0x100 + i as u32,
+        }
+    }
+
+    /// Object observation `i`.
+    pub fn object(i: u64) -> ObjectObservation {
+        ObjectObservation {
+            header: header(i),
+            position: arr(i, 1),
+            orientation: arr(i, 2),
+            velocity: arr(i, 3),
+            angular_velocity: arr(i, 4),
+            source: 1 + (i % 4) as u32,
+            valid: 0xf0 + i as u32,
+        }
+    }
+
+    /// Release trigger `i`.
+    pub fn release(i: u64) -> ReleaseTrigger {
+        ReleaseTrigger {
+            header: header(i),
+            release_ns: 999_000_000 + i,
+            position: arr(i, 1),
+            source: 1 + (i % 4) as u32,
+            valid: 0x10 + i as u32,
+        }
+    }
+
+    /// Controller log record `i`.
+    pub fn controller_log(i: u64) -> ControllerLog {
+        ControllerLog {
+            header: header(i),
+            time: f(i, 1, 0),
+            phase: (i % 5) as u32,
+            planner_status: 4 - (i % 5) as u32,
+            planner_iterations: 7 * i as u32,
+            flags: 0x1f ^ i as u32,
+            ee_position: arr(i, 2),
+            ee_velocity: arr(i, 3),
+            desired_position: arr(i, 4),
+            desired_velocity: arr(i, 5),
+            stiffness: arr(i, 6),
+            force: arr(i, 7),
+            torque: arr(i, 8),
+            tau: arr(i, 9),
+            object_position: arr(i, 10),
+            object_velocity: arr(i, 11),
+            catch_time: f(i, 12, 0),
+            catch_position: arr(i, 13),
+            step_ns: 40_000 + i as u32,
+            reserved: 0,
+        }
+    }
+
+    /// Host status `i`.
+    pub fn host_status(i: u64) -> HostStatus {
+        HostStatus {
+            header: header(i),
+            state: (i % 4) as u32,
+            faults: 0xa0 + i as u32,
+            ticks: 1_000 * i + 1,
+            deadline_misses: i + 2,
+            lost_messages: i + 3,
+            worst_step_ns: 90_000 + i,
+            pid: 4_000 + i as u32,
+            reserved: 0,
+        }
+    }
+}

@@ -1,0 +1,243 @@
+//! Cross-process tests of the iceoryx2 channels (feature `ipc`): every message type makes the
+//! round trip from a separate publisher process (`softcatch-shm-peer`) byte for byte, and
+//! subscribers may start before or after the publisher.
+#![cfg(feature = "ipc")]
+
+use std::io::{BufRead, BufReader, Write};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use softcatch_shm::ipc::{self, Channels, Subscriber, test_messages as tm, unique_test_prefix};
+use softcatch_shm::{
+    ControllerLog, HostStatus, Message, ObjectObservation, ReleaseTrigger, WrenchSample,
+};
+
+/// The publisher process; killed if a test fails before closing it.
+struct Peer {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    stdout: BufReader<ChildStdout>,
+}
+
+impl Peer {
+    fn start(prefix: &str, count: u64) -> Self {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_softcatch-shm-peer"))
+            .args([prefix, &count.to_string()])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("start softcatch-shm-peer");
+        let stdin = child.stdin.take();
+        let stdout = BufReader::new(child.stdout.take().expect("stdout is piped"));
+        let mut peer = Self {
+            child,
+            stdin,
+            stdout,
+        };
+        peer.expect(&format!("published {count}"));
+        peer
+    }
+
+    fn expect(&mut self, line: &str) {
+        let mut got = String::new();
+        self.stdout
+            .read_line(&mut got)
+            .expect("read the peer's stdout");
+        assert_eq!(got.trim(), line, "the peer said something else (or died)");
+    }
+
+    fn more(&mut self, next: u64) {
+        let stdin = self.stdin.as_mut().expect("peer stdin open");
+        writeln!(stdin, "more").expect("write to the peer");
+        stdin.flush().expect("flush to the peer");
+        self.expect(&format!("published {next}"));
+    }
+
+    fn finish(mut self) {
+        drop(self.stdin.take());
+        let status = self.child.wait().expect("wait for the peer");
+        assert!(status.success(), "peer exited with {status}");
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        if self.stdin.is_some() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Takes messages in order until `n` arrived or 2 s passed.
+fn receive<T: Message + ipc::ZeroCopySend>(s: &mut Subscriber<T>, n: usize) -> Vec<T> {
+    receive_within(s, n, Duration::from_secs(2))
+}
+
+/// Takes messages in order until `n` arrived or `patience` passed.
+fn receive_within<T: Message + ipc::ZeroCopySend>(
+    s: &mut Subscriber<T>,
+    n: usize,
+    patience: Duration,
+) -> Vec<T> {
+    let deadline = Instant::now() + patience;
+    let mut got = Vec::new();
+    while got.len() < n && Instant::now() < deadline {
+        match s.receive().expect("receive") {
+            Some(m) => got.push(m),
+            None => std::thread::sleep(Duration::from_micros(200)),
+        }
+    }
+    got
+}
+
+/// Messages `range` of `make`, numbered as the peer's publisher numbers them.
+fn expected<T: Message>(make: fn(u64) -> T, range: std::ops::RangeInclusive<u64>) -> Vec<T> {
+    range
+        .map(|i| {
+            let mut m = make(i);
+            m.header_mut().sequence = i;
+            m
+        })
+        .collect()
+}
+
+struct Subscribers {
+    wrench: Subscriber<WrenchSample>,
+    object: Subscriber<ObjectObservation>,
+    release: Subscriber<ReleaseTrigger>,
+    log: Subscriber<ControllerLog>,
+    status: Subscriber<HostStatus>,
+}
+
+fn subscribe_all(channels: &Channels) -> Subscribers {
+    let (w, o, r, l, h) = (
+        channels.wrench().expect("wrench channel"),
+        channels.object().expect("object channel"),
+        channels.release().expect("release channel"),
+        channels.controller_log().expect("log channel"),
+        channels.host_status().expect("status channel"),
+    );
+    Subscribers {
+        wrench: w.subscriber().expect("wrench subscriber"),
+        object: o.subscriber().expect("object subscriber"),
+        release: r.subscriber().expect("release subscriber"),
+        log: l.subscriber().expect("log subscriber"),
+        status: h.subscriber().expect("status subscriber"),
+    }
+}
+
+#[test]
+fn every_message_type_round_trips_across_processes() {
+    const COUNT: u64 = 6;
+    let prefix = unique_test_prefix();
+    let channels = Channels::new(&prefix, "round-trip-test").expect("node");
+    let mut s = subscribe_all(&channels);
+    let peer = Peer::start(&prefix, COUNT);
+    let n = COUNT as usize;
+    assert_eq!(receive(&mut s.wrench, n), expected(tm::wrench, 1..=COUNT));
+    assert_eq!(receive(&mut s.object, n), expected(tm::object, 1..=COUNT));
+    assert_eq!(receive(&mut s.release, n), expected(tm::release, 1..=COUNT));
+    assert_eq!(
+        receive(&mut s.log, n),
+        expected(tm::controller_log, 1..=COUNT)
+    );
+    assert_eq!(
+        receive(&mut s.status, n),
+        expected(tm::host_status, 1..=COUNT)
+    );
+    assert_eq!(s.wrench.lost() + s.log.lost(), 0);
+    assert!(
+        s.wrench.receive().expect("receive").is_none(),
+        "nothing beyond what was sent"
+    );
+    peer.finish();
+}
+
+#[test]
+fn subscribers_that_start_late_get_the_history_then_new_messages() {
+    const COUNT: u64 = 4;
+    let prefix = unique_test_prefix();
+    let mut peer = Peer::start(&prefix, COUNT);
+    let channels = Channels::new(&prefix, "start-order-test").expect("node");
+    let mut s = subscribe_all(&channels);
+    // History 1: the last message published before the subscriber existed.
+    assert_eq!(
+        receive(&mut s.wrench, 1),
+        expected(tm::wrench, COUNT..=COUNT)
+    );
+    assert_eq!(
+        receive(&mut s.object, 1),
+        expected(tm::object, COUNT..=COUNT)
+    );
+    assert_eq!(
+        receive(&mut s.release, 1),
+        expected(tm::release, COUNT..=COUNT)
+    );
+    assert_eq!(
+        receive(&mut s.status, 1),
+        expected(tm::host_status, COUNT..=COUNT)
+    );
+    // The log keeps no history: a logger records from when it connects.
+    assert!(receive_within(&mut s.log, 1, Duration::from_millis(100)).is_empty());
+
+    peer.more(COUNT + 1);
+    let next = COUNT + 1..=COUNT + 1;
+    assert_eq!(
+        receive(&mut s.wrench, 1),
+        expected(tm::wrench, next.clone())
+    );
+    assert_eq!(
+        receive(&mut s.object, 1),
+        expected(tm::object, next.clone())
+    );
+    assert_eq!(
+        receive(&mut s.release, 1),
+        expected(tm::release, next.clone())
+    );
+    assert_eq!(
+        receive(&mut s.log, 1),
+        expected(tm::controller_log, next.clone())
+    );
+    assert_eq!(receive(&mut s.status, 1), expected(tm::host_status, next));
+    assert_eq!(s.wrench.lost(), 0, "history then the next message: no gap");
+    peer.finish();
+}
+
+#[test]
+fn a_second_publisher_is_refused() {
+    let prefix = unique_test_prefix();
+    let channels = Channels::new(&prefix, "one-publisher-test").expect("node");
+    let wrench = channels.wrench().expect("wrench channel");
+    let _first = wrench.publisher().expect("first publisher");
+    let second = wrench.publisher();
+    assert!(second.is_err(), "a second publisher was admitted");
+}
+
+#[test]
+fn a_full_subscriber_loses_the_oldest_and_counts_the_gap() {
+    let prefix = unique_test_prefix();
+    let channels = Channels::new(&prefix, "overflow-test").expect("node");
+    let status = channels.host_status().expect("status channel");
+    let mut publisher = status.publisher().expect("publisher");
+    let mut subscriber = status.subscriber().expect("subscriber");
+    let buffer = ipc::HOST_STATUS.subscriber_buffer as u64;
+    let sent = buffer + 5;
+    for i in 1..=sent {
+        publisher
+            .publish(tm::host_status(i))
+            .expect("publish never blocks");
+    }
+    let first = subscriber.receive().expect("receive").expect("a message");
+    let mut last = first;
+    while let Some(m) = subscriber.receive().expect("receive") {
+        last = m;
+    }
+    assert_eq!(last.header.sequence, sent, "the newest is kept");
+    assert_eq!(
+        first.header.sequence,
+        sent - buffer + 1,
+        "the oldest were overwritten"
+    );
+    assert_eq!(subscriber.lost(), 0, "no gap among those kept");
+}
