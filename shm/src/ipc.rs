@@ -475,3 +475,42 @@ pub mod test_messages {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_channel_of_another_type_or_with_larger_settings_is_refused() {
+        let channels = Channels::new(&unique_test_prefix(), "refusal-test").expect("node");
+        let _wrench = channels.wrench().expect("wrench channel");
+        let other_type = channels.open::<HostStatus>(WRENCH);
+        assert!(other_type.is_err(), "another type name was accepted");
+        let bigger = ChannelSpec {
+            subscriber_buffer: 2 * WRENCH.subscriber_buffer,
+            ..WRENCH
+        };
+        let err = channels.open::<WrenchSample>(bigger).err();
+        assert!(
+            err.is_some(),
+            "a larger buffer than the service's was accepted"
+        );
+        let more_history = ChannelSpec {
+            history: WRENCH.history + 4,
+            ..WRENCH
+        };
+        assert!(channels.open::<WrenchSample>(more_history).is_err());
+        assert!(channels.wrench().is_ok(), "the same settings open again");
+        std::println!("{}", err.expect("checked"));
+    }
+
+    #[test]
+    fn test_prefixes_differ_and_are_valid_service_names() {
+        let (a, b) = (unique_test_prefix(), unique_test_prefix());
+        assert_ne!(a, b);
+        for spec in ALL_CHANNELS {
+            let name = format!("{a}/{}", spec.name);
+            assert!(ServiceName::new(&name).is_ok(), "{name}");
+        }
+    }
+}

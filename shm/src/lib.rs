@@ -23,6 +23,37 @@
 #[cfg(any(test, feature = "ipc"))]
 extern crate std;
 
+/// Defines a `#[repr(u32)]` enum carried in a `u32` message field, with `from_u32` (which
+/// refuses values this version does not know) and `ALL`, every variant in wire order.
+macro_rules! wire_enum {
+    (
+        $(#[$meta:meta])*
+        pub enum $name:ident {
+            $( $(#[$vmeta:meta])* $variant:ident = $value:literal ),+ $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[repr(u32)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+        pub enum $name {
+            $( $(#[$vmeta])* $variant = $value ),+
+        }
+
+        impl $name {
+            /// Every variant, in wire order.
+            pub const ALL: &'static [Self] = &[$(Self::$variant),+];
+
+            /// The variant for a wire value; `None` for a value this version does not know.
+            pub const fn from_u32(value: u32) -> Option<Self> {
+                match value {
+                    $( $value => Some(Self::$variant), )+
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
 #[cfg(feature = "ipc")]
 pub mod ipc;
 pub mod layout;

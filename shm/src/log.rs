@@ -6,67 +6,39 @@
 
 use crate::{Header, all_finite, impl_message, layout::impl_layout};
 
-/// The catcher's phase; on the wire as `u32` (DESIGN.md §3: Idle → PreCatch → PostCatch →
-/// Hold, and Fault).
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Phase {
-    /// Waiting for a release.
-    #[default]
-    Idle = 0,
-    /// Velocity matching towards the catching point (PRC).
-    PreCatch = 1,
-    /// After contact: KMP trajectory with human variable stiffness (POC).
-    PostCatch = 2,
-    /// Holding the caught object.
-    Hold = 3,
-    /// A fault; the controller holds safely.
-    Fault = 4,
-}
-
-impl Phase {
-    /// The phase for a wire value; `None` for a value this version does not know.
-    pub const fn from_u32(value: u32) -> Option<Self> {
-        Some(match value {
-            0 => Self::Idle,
-            1 => Self::PreCatch,
-            2 => Self::PostCatch,
-            3 => Self::Hold,
-            4 => Self::Fault,
-            _ => return None,
-        })
+wire_enum! {
+    /// The catcher's phase; on the wire as `u32` (DESIGN.md §3: Idle → PreCatch → PostCatch →
+    /// Hold, and Fault).
+    pub enum Phase {
+        /// Waiting for a release.
+        #[default]
+        Idle = 0,
+        /// Velocity matching towards the catching point (PRC).
+        PreCatch = 1,
+        /// After contact: KMP trajectory with human variable stiffness (POC).
+        PostCatch = 2,
+        /// Holding the caught object.
+        Hold = 3,
+        /// A fault; the controller holds safely.
+        Fault = 4,
     }
 }
 
-/// The planner's outcome in a tick; on the wire as `u32`. Mirrors softcatch-core's
-/// `PlanStatus` without its payload (this crate does not depend on the core).
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum PlannerCode {
-    /// No plan (also: the planner did not run this tick).
-    #[default]
-    Idle = 0,
-    /// Every axis solved.
-    Planned = 1,
-    /// At least one axis did not solve.
-    Degraded = 2,
-    /// The object's lowest point is at or below the floor.
-    ObjectGone = 3,
-    /// An input was NaN, infinite or inconsistent.
-    InvalidInput = 4,
-}
-
-impl PlannerCode {
-    /// The code for a wire value; `None` for a value this version does not know.
-    pub const fn from_u32(value: u32) -> Option<Self> {
-        Some(match value {
-            0 => Self::Idle,
-            1 => Self::Planned,
-            2 => Self::Degraded,
-            3 => Self::ObjectGone,
-            4 => Self::InvalidInput,
-            _ => return None,
-        })
+wire_enum! {
+    /// The planner's outcome in a tick; on the wire as `u32`. Mirrors softcatch-core's
+    /// `PlanStatus` without its payload (this crate does not depend on the core).
+    pub enum PlannerCode {
+        /// No plan (also: the planner did not run this tick).
+        #[default]
+        Idle = 0,
+        /// Every axis solved.
+        Planned = 1,
+        /// At least one axis did not solve.
+        Degraded = 2,
+        /// The object's lowest point is at or below the floor.
+        ObjectGone = 3,
+        /// An input was NaN, infinite or inconsistent.
+        InvalidInput = 4,
     }
 }
 

@@ -2,34 +2,20 @@
 
 use crate::{Header, all_finite, impl_message, layout::impl_layout};
 
-/// Where an [`ObjectObservation`] comes from; on the wire as `u32`.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ObservationSource {
-    /// Not set; a receiver should refuse it.
-    #[default]
-    Unknown = 0,
-    /// A marker-based motion-capture system (the paper's OptiTrack).
-    MotionCapture = 1,
-    /// A camera-based tracker.
-    Camera = 2,
-    /// The simulated fixture.
-    Simulation = 3,
-    /// A model's prediction, not a measurement (e.g. ballistic extrapolation over a dropout).
-    Prediction = 4,
-}
-
-impl ObservationSource {
-    /// The source for a wire value; `None` for a value this version does not know.
-    pub const fn from_u32(value: u32) -> Option<Self> {
-        Some(match value {
-            0 => Self::Unknown,
-            1 => Self::MotionCapture,
-            2 => Self::Camera,
-            3 => Self::Simulation,
-            4 => Self::Prediction,
-            _ => return None,
-        })
+wire_enum! {
+    /// Where an [`ObjectObservation`] comes from; on the wire as `u32`.
+    pub enum ObservationSource {
+        /// Not set; a receiver should refuse it.
+        #[default]
+        Unknown = 0,
+        /// A marker-based motion-capture system (the paper's OptiTrack).
+        MotionCapture = 1,
+        /// A camera-based tracker.
+        Camera = 2,
+        /// The simulated fixture.
+        Simulation = 3,
+        /// A model's prediction, not a measurement (e.g. ballistic extrapolation over a dropout).
+        Prediction = 4,
     }
 }
 

@@ -2,34 +2,20 @@
 
 use crate::{Header, all_finite, impl_message, layout::impl_layout};
 
-/// Who released the object; on the wire as `u32`.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ReleaseSource {
-    /// Not set; a receiver should refuse it.
-    #[default]
-    Unknown = 0,
-    /// A person pressed the release button (or let go by hand and said so).
-    Operator = 1,
-    /// An electromechanical dropper whose release the rig measures.
-    Dropper = 2,
-    /// The simulated fixture.
-    Simulation = 3,
-    /// Inferred from tracking (the object started to fall).
-    Tracker = 4,
-}
-
-impl ReleaseSource {
-    /// The source for a wire value; `None` for a value this version does not know.
-    pub const fn from_u32(value: u32) -> Option<Self> {
-        Some(match value {
-            0 => Self::Unknown,
-            1 => Self::Operator,
-            2 => Self::Dropper,
-            3 => Self::Simulation,
-            4 => Self::Tracker,
-            _ => return None,
-        })
+wire_enum! {
+    /// Who released the object; on the wire as `u32`.
+    pub enum ReleaseSource {
+        /// Not set; a receiver should refuse it.
+        #[default]
+        Unknown = 0,
+        /// A person pressed the release button (or let go by hand and said so).
+        Operator = 1,
+        /// An electromechanical dropper whose release the rig measures.
+        Dropper = 2,
+        /// The simulated fixture.
+        Simulation = 3,
+        /// Inferred from tracking (the object started to fall).
+        Tracker = 4,
     }
 }
 

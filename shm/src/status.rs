@@ -2,31 +2,18 @@
 
 use crate::{Header, impl_message, layout::impl_layout};
 
-/// The host's life-cycle state; on the wire as `u32`.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum HostState {
-    /// Connecting to the robot and the sensors, loading the model.
-    #[default]
-    Starting = 0,
-    /// The control loop runs.
-    Running = 1,
-    /// Shutting down on request.
-    Stopping = 2,
-    /// Stopped by a fault (see `faults`).
-    Fault = 3,
-}
-
-impl HostState {
-    /// The state for a wire value; `None` for a value this version does not know.
-    pub const fn from_u32(value: u32) -> Option<Self> {
-        Some(match value {
-            0 => Self::Starting,
-            1 => Self::Running,
-            2 => Self::Stopping,
-            3 => Self::Fault,
-            _ => return None,
-        })
+wire_enum! {
+    /// The host's life-cycle state; on the wire as `u32`.
+    pub enum HostState {
+        /// Connecting to the robot and the sensors, loading the model.
+        #[default]
+        Starting = 0,
+        /// The control loop runs.
+        Running = 1,
+        /// Shutting down on request.
+        Stopping = 2,
+        /// Stopped by a fault (see `faults`).
+        Fault = 3,
     }
 }
 
