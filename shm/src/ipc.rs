@@ -14,9 +14,14 @@
 //! - **Signal handling off** ([`SignalHandlingMode::Disabled`]): the host decides what SIGINT
 //!   and SIGTERM do (stop the robot safely first); the library installs no handlers.
 //! - **Dead-node cleanup** when [`Channels`] is created: resources of crashed processes are
-//!   removed before services are opened.
+//!   removed before services are opened, so a restarted publisher is admitted again.
+//! - **A companion event service** of the same name: the publisher notifies after each send,
+//!   so a subscriber can sleep in [`Subscriber::wait`] instead of spinning (spinning on two
+//!   shared cores loses samples), and silence longer than the channel's
+//!   [`ChannelSpec::deadline`] reports a publisher that died or stalled.
 
 use core::fmt;
+use core::time::Duration;
 use std::format;
 use std::string::{String, ToString};
 
@@ -74,6 +79,9 @@ pub struct ChannelSpec {
     pub subscriber_buffer: usize,
     /// Subscribers the service admits.
     pub max_subscribers: usize,
+    /// Longest silence after which a subscriber's watchdog reports the publisher gone
+    /// (`None`: sporadic messages, no watchdog).
+    pub deadline: Option<Duration>,
 }
 
 /// Wrench samples: 128 samples absorb an 18 ms stall at the 7 kHz of a Net F/T box, 128 ms at
@@ -83,6 +91,8 @@ pub const WRENCH: ChannelSpec = ChannelSpec {
     history: 1,
     subscriber_buffer: 128,
     max_subscribers: 4,
+    // 10 samples at 1 kHz: a dead bridge is seen within 20 ms even with wake-up jitter.
+    deadline: Some(Duration::from_millis(10)),
 };
 
 /// Object observations: motion capture runs at 120–360 Hz; 64 absorb 178 ms at 360 Hz.
@@ -91,6 +101,8 @@ pub const OBJECT: ChannelSpec = ChannelSpec {
     history: 1,
     subscriber_buffer: 64,
     max_subscribers: 4,
+    // Six frames at 120 Hz.
+    deadline: Some(Duration::from_millis(50)),
 };
 
 /// Release triggers: rare; a late subscriber sees the last one and judges it by its stamp.
@@ -99,6 +111,7 @@ pub const RELEASE: ChannelSpec = ChannelSpec {
     history: 1,
     subscriber_buffer: 8,
     max_subscribers: 4,
+    deadline: None,
 };
 
 /// Controller log at 1 kHz: 2048 records absorb a 2 s logger stall (a slow disk flush); no
@@ -108,6 +121,7 @@ pub const CONTROLLER_LOG: ChannelSpec = ChannelSpec {
     history: 0,
     subscriber_buffer: 2048,
     max_subscribers: 2,
+    deadline: Some(Duration::from_millis(100)),
 };
 
 /// Host status, a few Hz: a monitor that connects late sees the latest at once.
@@ -116,6 +130,7 @@ pub const HOST_STATUS: ChannelSpec = ChannelSpec {
     history: 1,
     subscriber_buffer: 16,
     max_subscribers: 4,
+    deadline: Some(Duration::from_secs(2)),
 };
 
 /// Every channel, for tools that open them all.
@@ -228,8 +243,17 @@ impl Channels {
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| failed(format!("open service {full} ({})", T::TYPE_NAME))(&e))?;
+        let event = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(1)
+            .max_listeners(spec.max_subscribers)
+            .open_or_create()
+            .map_err(|e| failed(format!("open event service {full}"))(&e))?;
         Ok(Channel {
             service,
+            event,
             spec,
             name: full,
         })
@@ -240,6 +264,7 @@ impl Channels {
 #[derive(Debug)]
 pub struct Channel<T: Message + ZeroCopySend> {
     service: PortFactory<ipc::Service, T, ()>,
+    event: iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
     spec: ChannelSpec,
     name: String,
 }
@@ -262,7 +287,16 @@ impl<T: Message + ZeroCopySend> Channel<T> {
             .publisher_builder()
             .create()
             .map_err(|e| failed(format!("create publisher on {}", self.name))(&e))?;
-        Ok(Publisher { inner, sequence: 0 })
+        let notifier = self
+            .event
+            .notifier_builder()
+            .create()
+            .map_err(|e| failed(format!("create notifier on {}", self.name))(&e))?;
+        Ok(Publisher {
+            inner,
+            notifier,
+            sequence: 0,
+        })
     }
 
     /// A subscriber with the channel's buffer size.
@@ -273,8 +307,14 @@ impl<T: Message + ZeroCopySend> Channel<T> {
             .buffer_size(self.spec.subscriber_buffer)
             .create()
             .map_err(|e| failed(format!("create subscriber on {}", self.name))(&e))?;
+        let listener = self
+            .event
+            .listener_builder()
+            .create()
+            .map_err(|e| failed(format!("create listener on {}", self.name))(&e))?;
         Ok(Subscriber {
             inner,
+            listener,
             last: None,
             lost: 0,
         })
@@ -285,12 +325,14 @@ impl<T: Message + ZeroCopySend> Channel<T> {
 #[derive(Debug)]
 pub struct Publisher<T: Message + ZeroCopySend> {
     inner: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
     sequence: u64,
 }
 
 impl<T: Message + ZeroCopySend> Publisher<T> {
-    /// Sends `message` with the next sequence number (its stamp is the caller's) and returns
-    /// that number. Never blocks: a full subscriber loses its oldest sample.
+    /// Sends `message` with the next sequence number (its stamp is the caller's), wakes the
+    /// waiting subscribers and returns that number. Never blocks: a full subscriber loses its
+    /// oldest sample.
     pub fn publish(&mut self, mut message: T) -> Result<u64, IpcError> {
         let sequence = self.sequence + 1;
         message.header_mut().sequence = sequence;
@@ -298,6 +340,7 @@ impl<T: Message + ZeroCopySend> Publisher<T> {
             .send_copy(message)
             .map_err(|e| failed("send")(&e))?;
         self.sequence = sequence;
+        self.notifier.notify().map_err(|e| failed("notify")(&e))?;
         Ok(sequence)
     }
 
@@ -319,6 +362,7 @@ impl<T: Message + ZeroCopySend> Publisher<T> {
 #[derive(Debug)]
 pub struct Subscriber<T: Message + ZeroCopySend> {
     inner: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
     last: Option<Header>,
     lost: u64,
 }
@@ -359,10 +403,35 @@ impl<T: Message + ZeroCopySend> Subscriber<T> {
         self.lost
     }
 
+    /// Sleeps until the publisher notifies or `timeout` passes. Notifications that arrived
+    /// meanwhile are consumed; the messages stay queued for [`Self::receive`] or
+    /// [`Self::latest`]. Not for the 1 kHz loop, which polls [`Self::latest`].
+    pub fn wait(&self, timeout: Duration) -> Result<Wake, IpcError> {
+        let notifications = self
+            .listener
+            .timed_wait(|_| {}, timeout)
+            .map_err(|e| failed("wait for a notification")(&e))?;
+        Ok(if notifications > 0 {
+            Wake::Notified
+        } else {
+            Wake::Silent
+        })
+    }
+
     /// The header of the last message taken.
     pub fn last(&self) -> Option<Header> {
         self.last
     }
+}
+
+/// Why [`Subscriber::wait`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// The publisher sent at least one message.
+    Notified,
+    /// Nothing within the timeout: with the channel's deadline, the publisher is gone or
+    /// stalled and the consumer must go to its safe behaviour.
+    Silent,
 }
 
 /// A prefix no other test, test run or process uses: `softcatch-test/<pid>-<n>-<ns>`, so

@@ -7,7 +7,9 @@ use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use softcatch_shm::ipc::{self, Channels, Subscriber, test_messages as tm, unique_test_prefix};
+use softcatch_shm::ipc::{
+    self, Channels, Subscriber, Wake, test_messages as tm, unique_test_prefix,
+};
 use softcatch_shm::{
     ControllerLog, HostStatus, Message, ObjectObservation, ReleaseTrigger, WrenchSample,
 };
@@ -46,11 +48,22 @@ impl Peer {
         assert_eq!(got.trim(), line, "the peer said something else (or died)");
     }
 
-    fn more(&mut self, next: u64) {
+    fn command(&mut self, command: &str, answer: &str) {
         let stdin = self.stdin.as_mut().expect("peer stdin open");
-        writeln!(stdin, "more").expect("write to the peer");
+        writeln!(stdin, "{command}").expect("write to the peer");
         stdin.flush().expect("flush to the peer");
-        self.expect(&format!("published {next}"));
+        self.expect(answer);
+    }
+
+    fn more(&mut self, next: u64) {
+        self.command("more", &format!("published {next}"));
+    }
+
+    /// SIGKILL: the peer dies without cleaning up, as a crashed bridge would.
+    fn kill(mut self) {
+        self.child.kill().expect("kill the peer");
+        self.child.wait().expect("reap the peer");
+        self.stdin = None;
     }
 
     fn finish(mut self) {
@@ -240,4 +253,66 @@ fn a_full_subscriber_loses_the_oldest_and_counts_the_gap() {
         "the oldest were overwritten"
     );
     assert_eq!(subscriber.lost(), 0, "no gap among those kept");
+}
+
+#[test]
+fn a_killed_publisher_is_detected_within_the_deadline_and_a_new_one_is_admitted() {
+    let prefix = unique_test_prefix();
+    let mut peer = Peer::start(&prefix, 0);
+    let channels = Channels::new(&prefix, "watchdog-test").expect("node");
+    let wrench = channels.wrench().expect("wrench channel");
+    let mut subscriber = wrench.subscriber().expect("subscriber");
+    let deadline = ipc::WRENCH
+        .deadline
+        .expect("the wrench channel has a deadline");
+    peer.command("stream 1000000", "streaming 1000000");
+
+    let (mut received, mut silent_while_streaming) = (0, 0);
+    let started = Instant::now();
+    while received < 50 {
+        assert!(
+            started.elapsed() < Duration::from_secs(5),
+            "the stream did not arrive"
+        );
+        match subscriber.wait(deadline).expect("wait") {
+            Wake::Notified => {
+                while subscriber.receive().expect("receive").is_some() {
+                    received += 1;
+                }
+            }
+            Wake::Silent => silent_while_streaming += 1,
+        }
+    }
+
+    peer.kill();
+    let killed = Instant::now();
+    while subscriber.wait(deadline).expect("wait") == Wake::Notified {
+        while subscriber.receive().expect("receive").is_some() {}
+        assert!(
+            killed.elapsed() < Duration::from_secs(1),
+            "still notified after the kill"
+        );
+    }
+    let detected = killed.elapsed();
+    println!(
+        "publisher killed: silence reported after {detected:?} (deadline {deadline:?}); \
+         {silent_while_streaming} silent waits while streaming"
+    );
+    assert!(
+        detected <= Duration::from_millis(20),
+        "detected after {detected:?}"
+    );
+
+    // The dead peer still holds the channel's one publisher slot until its node is cleaned.
+    let restarted = Channels::new(&prefix, "watchdog-test-restart").expect("node");
+    println!("dead nodes cleaned: {}", restarted.dead_nodes_cleaned());
+    let channel = restarted.wrench().expect("wrench channel");
+    let mut publisher = channel
+        .publisher()
+        .expect("a new publisher after the dead one");
+    publisher.publish(tm::wrench(1)).expect("publish");
+    assert!(
+        receive(&mut subscriber, 1).len() == 1,
+        "the old subscriber hears the new publisher"
+    );
 }

@@ -3,8 +3,9 @@
 //! `softcatch-shm-peer PREFIX COUNT` opens every channel under `PREFIX`, publishes messages
 //! 1..=COUNT of each from `ipc::test_messages`, prints `published COUNT` and then serves
 //! standard input: each line `more` publishes the next message of every channel and prints
-//! `published N`; end of input exits. While idle it keeps the publishers' connections up to
-//! date, so late subscribers get the history.
+//! `published N`; `stream N` prints `streaming N` and publishes the next N messages of every
+//! channel at about 1 kHz; end of input exits. While idle it keeps the publishers'
+//! connections up to date, so late subscribers get the history.
 
 use std::io::{BufRead, Write};
 use std::sync::mpsc;
@@ -70,6 +71,7 @@ fn run(prefix: &str, count: u64) -> Result<(), IpcError> {
             }
         }
     });
+    let mut to_stream = 0u64;
     loop {
         match rx.recv_timeout(Duration::from_millis(1)) {
             Ok(line) if line.trim() == "more" => {
@@ -77,7 +79,21 @@ fn run(prefix: &str, count: u64) -> Result<(), IpcError> {
                 say(&format!("published {next}"));
                 next += 1;
             }
+            Ok(line) if line.trim().starts_with("stream ") => {
+                match line.trim()["stream ".len()..].parse::<u64>() {
+                    Ok(n) => {
+                        to_stream = n;
+                        say(&format!("streaming {n}"));
+                    }
+                    Err(_) => eprintln!("softcatch-shm-peer: bad count in {line:?}"),
+                }
+            }
             Ok(other) => eprintln!("softcatch-shm-peer: ignoring {other:?}"),
+            Err(mpsc::RecvTimeoutError::Timeout) if to_stream > 0 => {
+                publishers.publish(next)?;
+                next += 1;
+                to_stream -= 1;
+            }
             Err(mpsc::RecvTimeoutError::Timeout) => publishers.update_connections()?,
             Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(()),
         }
