@@ -14,7 +14,10 @@
 //! - **Signal handling off** ([`SignalHandlingMode::Disabled`]): the host decides what SIGINT
 //!   and SIGTERM do (stop the robot safely first); the library installs no handlers.
 //! - **Dead-node cleanup** when [`Channels`] is created: resources of crashed processes are
-//!   removed before services are opened, so a restarted publisher is admitted again.
+//!   removed before services are opened, so a restarted publisher is admitted again. iceoryx2's
+//!   default configuration already does this while creating the node and opening a service
+//!   (`cleanup_dead_nodes_on_creation`, `cleanup_dead_nodes_on_open`); the explicit pass keeps
+//!   it true under a configuration that turns those off.
 //! - **A companion event service** of the same name: the publisher notifies after each send,
 //!   so a subscriber can sleep in [`Subscriber::wait`] instead of spinning (spinning on two
 //!   shared cores loses samples), and silence longer than the channel's
@@ -167,6 +170,7 @@ pub struct Channels {
     node: iceoryx2::node::Node<ipc::Service>,
     prefix: String,
     dead_nodes_cleaned: u64,
+    dead_nodes_not_cleaned: u64,
 }
 
 impl Channels {
@@ -185,6 +189,7 @@ impl Channels {
             node,
             prefix: prefix.to_string(),
             dead_nodes_cleaned: cleanup.cleanups,
+            dead_nodes_not_cleaned: cleanup.failed_cleanups,
         })
     }
 
@@ -193,9 +198,16 @@ impl Channels {
         &self.prefix
     }
 
-    /// Dead nodes whose resources were removed at creation.
+    /// Dead nodes whose resources the explicit pass at creation removed (0 when iceoryx2's
+    /// own clean-up on node creation got there first, as with its default configuration).
     pub fn dead_nodes_cleaned(&self) -> u64 {
         self.dead_nodes_cleaned
+    }
+
+    /// Dead nodes found at creation whose resources could not be removed (permissions, or
+    /// another process cleaning them at the same time).
+    pub fn dead_nodes_not_cleaned(&self) -> u64 {
+        self.dead_nodes_not_cleaned
     }
 
     /// The full service name of `spec` under this prefix.

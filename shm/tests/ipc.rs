@@ -303,9 +303,15 @@ fn a_killed_publisher_is_detected_within_the_deadline_and_a_new_one_is_admitted(
         "detected after {detected:?}"
     );
 
-    // The dead peer still holds the channel's one publisher slot until its node is cleaned.
+    // The dead peer holds the channel's one publisher slot until its node is cleaned, which
+    // creating the new node does (iceoryx2's own pass, then ours).
     let restarted = Channels::new(&prefix, "watchdog-test-restart").expect("node");
-    println!("dead nodes cleaned: {}", restarted.dead_nodes_cleaned());
+    println!(
+        "dead nodes at restart: {} cleaned, {} not cleaned",
+        restarted.dead_nodes_cleaned(),
+        restarted.dead_nodes_not_cleaned()
+    );
+    assert_eq!(restarted.dead_nodes_not_cleaned(), 0);
     let channel = restarted.wrench().expect("wrench channel");
     let mut publisher = channel
         .publisher()
