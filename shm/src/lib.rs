@@ -14,6 +14,10 @@
 //!
 //! Frames: `O` is the robot base frame (z up), as in softcatch-core; quaternions are stored
 //! `[x, y, z, w]` (the order of nalgebra's `coords` and of Eigen's storage).
+//!
+//! Feature `ipc` adds `ipc`, the iceoryx2 channels (std). Building it needs libclang
+//! (Debian: `libclang-dev`), since iceoryx2's POSIX layer generates bindings at build time;
+//! test it with `cargo test -p softcatch-shm --features ipc`. The default build has neither.
 #![no_std]
 // With `ipc`, the workspace's `deny(unsafe_code)` applies and one module allows it for
 // iceoryx2's `unsafe trait ZeroCopySend` (see `ipc`); without it, nothing may.
