@@ -322,3 +322,67 @@ fn a_killed_publisher_is_detected_within_the_deadline_and_a_new_one_is_admitted(
         "the old subscriber hears the new publisher"
     );
 }
+
+/// One-way latency with event wake-up at 1 kHz, as half the round trip through an echoing
+/// process (both ends sleep on the channel's event). Timing on a shared machine varies, so
+/// this is run by hand (`--ignored --nocapture`) and reports; it fails only if an echo is lost.
+#[test]
+#[ignore = "timing report; run by hand"]
+fn latency_with_event_wake_up_at_1_khz() {
+    const PINGS: usize = 2000;
+    let (ping, pong) = (unique_test_prefix(), unique_test_prefix());
+    let channels_out = Channels::new(&ping, "latency-ping").expect("node");
+    let channels_in = Channels::new(&pong, "latency-pong").expect("node");
+    let (out, back) = (
+        channels_out.wrench().expect("ping channel"),
+        channels_in.wrench().expect("pong channel"),
+    );
+    let mut publisher = out.publisher().expect("publisher");
+    let mut subscriber = back.subscriber().expect("subscriber");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_softcatch-shm-peer"))
+        .args(["echo", &ping, &pong, &PINGS.to_string()])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("start the echo peer");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().expect("stdout is piped"))
+        .read_line(&mut line)
+        .expect("read the peer");
+    assert_eq!(line.trim(), "echoing");
+
+    let mut one_way = Vec::with_capacity(PINGS);
+    let mut publish_time = Vec::with_capacity(PINGS);
+    let mut next = Instant::now();
+    for i in 0..PINGS {
+        next += Duration::from_millis(1);
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+        let sent = Instant::now();
+        publisher.publish(tm::wrench(i as u64)).expect("publish");
+        publish_time.push(sent.elapsed());
+        loop {
+            assert_eq!(
+                subscriber.wait(Duration::from_millis(100)).expect("wait"),
+                Wake::Notified,
+                "echo {i} lost"
+            );
+            if subscriber.receive().expect("receive").is_some() {
+                break;
+            }
+        }
+        one_way.push(sent.elapsed() / 2);
+    }
+    assert!(child.wait().expect("wait for the peer").success());
+    let report = |name: &str, v: &mut Vec<Duration>| {
+        v.sort();
+        let at = |q: f64| v[((v.len() - 1) as f64 * q) as usize];
+        println!(
+            "{name}: median {:?}, p99 {:?}, worst {:?} over {}",
+            at(0.5),
+            at(0.99),
+            at(1.0),
+            v.len()
+        );
+    };
+    report("one-way latency (round trip / 2)", &mut one_way);
+    report("publish (send + notify)", &mut publish_time);
+}

@@ -6,6 +6,9 @@
 //! `published N`; `stream N` prints `streaming N` and publishes the next N messages of every
 //! channel at about 1 kHz; end of input exits. While idle it keeps the publishers'
 //! connections up to date, so late subscribers get the history.
+//!
+//! `softcatch-shm-peer echo FROM TO COUNT` republishes the wrench samples of `FROM` on `TO`
+//! until COUNT were echoed: the far end of the latency measurement.
 
 use std::io::{BufRead, Write};
 use std::sync::mpsc;
@@ -106,14 +109,43 @@ fn say(line: &str) {
     let _ = writeln!(out, "{line}").and_then(|()| out.flush());
 }
 
+/// Echoes wrench samples from `from/wrench` to `to/wrench` as they arrive, sleeping on the
+/// channel's event between them, until `count` were echoed.
+fn echo(from: &str, to: &str, count: u64) -> Result<(), IpcError> {
+    let (inbound, outbound) = (
+        Channels::new(from, "softcatch-shm-peer-echo-in")?,
+        Channels::new(to, "softcatch-shm-peer-echo-out")?,
+    );
+    let (inbound, outbound) = (inbound.wrench()?, outbound.wrench()?);
+    let mut subscriber = inbound.subscriber()?;
+    let mut publisher = outbound.publisher()?;
+    say("echoing");
+    let mut echoed = 0;
+    while echoed < count {
+        subscriber.wait(Duration::from_secs(5))?;
+        while let Some(sample) = subscriber.receive()? {
+            publisher.publish(sample)?;
+            echoed += 1;
+        }
+    }
+    Ok(())
+}
+
 fn main() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().collect();
-    let (Some(prefix), Some(Ok(count))) = (args.get(1), args.get(2).map(|c| c.parse::<u64>()))
-    else {
-        eprintln!("usage: softcatch-shm-peer PREFIX COUNT");
-        return std::process::ExitCode::from(2);
+    let arg = |i: usize| args.get(i).map(String::as_str);
+    let count = |i: usize| arg(i).and_then(|c| c.parse::<u64>().ok());
+    let result = match (arg(1), arg(2), arg(3)) {
+        (Some("echo"), Some(from), Some(to)) if count(4).is_some() => {
+            echo(from, to, count(4).unwrap_or_default())
+        }
+        (Some(prefix), _, None) if count(2).is_some() => run(prefix, count(2).unwrap_or_default()),
+        _ => {
+            eprintln!("usage: softcatch-shm-peer PREFIX COUNT | echo FROM_PREFIX TO_PREFIX COUNT");
+            return std::process::ExitCode::from(2);
+        }
     };
-    match run(prefix, count) {
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("softcatch-shm-peer: {e}");
