@@ -323,6 +323,37 @@ fn a_killed_publisher_is_detected_within_the_deadline_and_a_new_one_is_admitted(
     );
 }
 
+#[test]
+fn latest_takes_the_freshest_and_drops_the_rest() {
+    let prefix = unique_test_prefix();
+    let channels = Channels::new(&prefix, "latest-test").expect("node");
+    let object = channels.object().expect("object channel");
+    let mut publisher = object.publisher().expect("publisher");
+    let mut subscriber = object.subscriber().expect("subscriber");
+    assert_eq!(subscriber.latest().expect("receive"), None);
+    for i in 1..=3 {
+        publisher.publish(tm::object(i)).expect("publish");
+    }
+    let expected_latest = expected(tm::object, 3..=3);
+    assert_eq!(
+        subscriber.latest().expect("receive"),
+        Some(expected_latest[0])
+    );
+    assert_eq!(subscriber.last().map(|h| h.sequence), Some(3));
+    assert_eq!(
+        subscriber.latest().expect("receive"),
+        None,
+        "the older two were dropped"
+    );
+    assert_eq!(subscriber.receive().expect("receive"), None);
+    publisher.publish(tm::object(4)).expect("publish");
+    assert_eq!(
+        subscriber.receive().expect("receive"),
+        Some(expected(tm::object, 4..=4)[0])
+    );
+    assert_eq!(subscriber.lost(), 0, "skipping with `latest` is not a loss");
+}
+
 /// One-way latency with event wake-up at 1 kHz, as half the round trip through an echoing
 /// process (both ends sleep on the channel's event). Timing on a shared machine varies, so
 /// this is run by hand (`--ignored --nocapture`) and reports; it fails only if an echo is lost.
