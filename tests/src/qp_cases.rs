@@ -56,19 +56,16 @@ pub fn closed_loop(
     out
 }
 
-/// A random feasible instance: random weights (α > 0, 0 ≤ γ ≤ β), Δt, horizon, limits,
+/// A random feasible instance (its `solution` empty): random weights (α > 0, 0 ≤ γ ≤ β), Δt, horizon, limits,
 /// references, and an initial state from which the box can be respected (the stopping distance
 /// fits inside the margin to the nearer bound).
-pub fn random_box_qp(rng: &mut impl Rng) -> (AxisConfig, f64, f64, Vec<f64>, Vec<f64>) {
+pub fn random_box_qp(rng: &mut impl Rng) -> AxisRecord {
     random_box_qp_with_noise(rng, 0.0)
 }
 
 /// As [`random_box_qp`], with white noise of amplitude `noise` (m/s on v_o, noise/5 m on p_o)
 /// added to the references each step.
-pub fn random_box_qp_with_noise(
-    rng: &mut impl Rng,
-    noise: f64,
-) -> (AxisConfig, f64, f64, Vec<f64>, Vec<f64>) {
+pub fn random_box_qp_with_noise(rng: &mut impl Rng, noise: f64) -> AxisRecord {
     let beta = rng.random_range(0.0..2.0);
     let weights = Weights {
         alpha: rng.random_range(0.01..1.0),
@@ -120,5 +117,12 @@ pub fn random_box_qp_with_noise(
         vr += dt * acc;
         po.push(pr + jitter(noise / 5.0));
     }
-    (config, p0, v0, vo, po)
+    AxisRecord {
+        config,
+        position: p0,
+        velocity: v0,
+        object_velocity: vo,
+        object_position: po,
+        solution: Vec::new(),
+    }
 }

@@ -59,13 +59,8 @@ fn random_box_qps_match_clarabel_or_say_they_did_not_converge() {
     let mut worst: f64 = 0.0;
     let (mut solved, mut flagged) = (0, 0);
     for case in 0..500 {
-        let (config, p0, v0, vo, po) = qp_cases::random_box_qp(&mut rng);
-        let data = AxisData {
-            position: p0,
-            velocity: v0,
-            object_velocity: &vo,
-            object_position: &po,
-        };
+        let case_qp = qp_cases::random_box_qp(&mut rng);
+        let (config, data) = (case_qp.config, case_qp.data());
         let mut s = qp_cases::patient_solver(config);
         let info = *s.solve(&data);
         let label = format!("random case {case}");
@@ -77,7 +72,7 @@ fn random_box_qps_match_clarabel_or_say_they_did_not_converge() {
             Status::MaxIterations => {
                 flagged += 1;
                 let (lo, hi) = config.bounds();
-                let mut prev = v0;
+                let mut prev = data.velocity;
                 for &v in s.solution() {
                     assert!(
                         v >= lo[1] - 1e-12 && v <= hi[1] + 1e-12,

@@ -184,13 +184,8 @@ fn kkt_conditions_hold_at_returned_solutions() {
     let mut rng = StdRng::seed_from_u64(0x4b4b_5401);
     let mut checked = 0;
     for case in 0..60 {
-        let (config, p0, v0, vo, po) = qp_cases::random_box_qp(&mut rng);
-        let data = AxisData {
-            position: p0,
-            velocity: v0,
-            object_velocity: &vo,
-            object_position: &po,
-        };
+        let case_qp = qp_cases::random_box_qp(&mut rng);
+        let (config, data) = (case_qp.config, case_qp.data());
         let mut s = qp_cases::patient_solver(config);
         if s.solve(&data).status == Status::Solved {
             check_kkt(&format!("random case {case}"), &config, &data, &s);
