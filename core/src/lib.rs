@@ -20,6 +20,8 @@
 //! - [`control`]: the Cartesian impedance law with variable stiffness, damping design, null-space
 //!   posture term and torque/torque-rate saturation.
 //! - [`contact`]: contact detection from the wrist F/T sensor, the plate's inertial load removed.
+//! - [`catcher`]: the catching phase machine (Idle → PreCatch → PostCatch → Hold, Fault) and
+//!   its three methods FP-IC, VM-IC and VM-VIC, one `step` per 1 kHz tick.
 //! - [`learn`]: learning from human demonstrations: arm stiffness, vech encoding, GMR, KMP.
 //! - [`error`]: the error and status conventions shared by every module.
 //!
@@ -62,6 +64,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod catcher;
 pub mod contact;
 pub mod control;
 pub mod error;

@@ -1,0 +1,661 @@
+//! The catching phase machine: one [`Catcher::step`] per 1 kHz tick (paper §II, DESIGN §6–§7).
+//!
+//! Phases: [`Phase::Idle`] holds the initial pose at the pre-catch stiffness; the first object
+//! information starts [`Phase::PreCatch`]; the contact trigger (|F| > 3 N with the plate's own
+//! inertial load removed, [`crate::contact`]) starts [`Phase::PostCatch`]; a slow EE for
+//! [`CatcherConfig::hold_time`] ends in [`Phase::Hold`]. Any bad input latches
+//! [`Phase::Fault`]: the last valid measured pose is held compliantly through the same
+//! impedance law, so the torque stays finite and rate-limited, and the status says why.
+//!
+//! Methods ([`Method`]):
+//! - `FpIc`, the paper's baseline: hold the initial pose at constant stiffness throughout;
+//! - `VmIc`: velocity matching before contact (the QP planner), then the KMP trajectory
+//!   adapted at the measured contact state, constant stiffness;
+//! - `VmVic`: as `VmIc`, but after contact the stiffness comes from the learned HVS against the
+//!   displacement since contact (clamped by the HVS to its per-axis maximum, 750 N/m).
+//!
+//! Planning: the planner runs with its own step Δt (default 4 ms) and is re-solved every
+//! Δt / T ticks (T the control period, 1 ms); between solves the first planned velocity is held
+//! and the desired pose is integrated from it, starting at the pose measured on entering
+//! PreCatch. A 4 ms step keeps the horizon of a 27 cm drop (≈ 0.23 s) near 60 stages, well
+//! inside `Planner<PLANNER_CAPACITY>`.
+//!
+//! The planner starts each solve from the *desired* state (the integrated pose and the velocity
+//! last commanded), not from the measured one. The impedance law tracks the plan with a lag, and
+//! the planner's acceleration bound allows only one step of Δv from its initial velocity: planned
+//! from the measured velocity, every plan asked for one step more than the arm had reached, and
+//! on the fixture the plate never accelerated (relative velocity 2.2 m/s at impact instead of
+//! velocity matching). The measured pose enters once, when PreCatch begins.
+//!
+//! After contact the desired position is the KMP's velocity integrated from the measured contact
+//! position (the KMP is adapted at the measured contact state, so this is its own trajectory)
+//! and both phases scale the desired twist to [`CatcherConfig::joint_speed_fraction`] of the
+//! joint velocity limits. Hold keeps the last desired pose and stiffness with zero twist.
+
+use core::fmt;
+
+use nalgebra::{Cholesky, Matrix3, UnitQuaternion, Vector3, Vector6};
+
+use crate::contact::{ContactConfig, ContactDetector};
+use crate::control::{
+    CartesianImpedance, ControlError, ControlFault, ControlStatus, ControllerConfig, Gains, Target,
+};
+use crate::error::{InputError, all_finite, positive};
+use crate::learn::{HumanVariableStiffness, Kmp, kmp};
+use crate::plan::{CatchingPoint, PlanError, PlanStatus, Planner, PlannerConfig};
+use crate::predict::Ballistic;
+use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
+
+/// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each).
+pub const PLANNER_CAPACITY: usize = 128;
+
+/// Which catching strategy to run (paper §IV).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Fixed position, impedance control: hold the initial pose at constant stiffness.
+    FpIc,
+    /// Velocity matching (QP) and the KMP after contact, constant stiffness.
+    VmIc,
+    /// Velocity matching, the KMP and the human variable stiffness after contact.
+    #[default]
+    VmVic,
+}
+
+/// Catcher settings. Every field has a documented default.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CatcherConfig {
+    /// The catching strategy. Default [`Method::VmVic`].
+    pub method: Method,
+    /// The velocity-matching planner. Default: [`PlannerConfig::default`] with `dt` = 4 ms.
+    pub planner: PlannerConfig,
+    /// The impedance controller. Default [`ControllerConfig::default`] (1 ms period).
+    pub controller: ControllerConfig,
+    /// The contact trigger. Default [`ContactConfig::default`] (3 N).
+    pub contact: ContactConfig,
+    /// Constant translational stiffness before contact (and after it for `FpIc`/`VmIc`), N/m.
+    /// Default 750 (paper §IV).
+    pub pre_catch_stiffness: f64,
+    /// Translational stiffness of the fault hold, N/m. Default 250: compliant, but a 0.5 kg
+    /// ball on the plate sags it by only 2 cm.
+    pub fault_stiffness: f64,
+    /// Largest age of the wrench sample relative to the robot state, s. Default 5 ms.
+    pub wrench_max_age: f64,
+    /// Largest age of the object information during PreCatch, s. Default 20 ms (a camera at
+    /// 100 Hz or faster, one or two frames of delay).
+    pub object_max_age: f64,
+    /// Fraction of each joint's velocity limit the desired twist may need (by the minimum-norm
+    /// joint velocity J⁺ẋ_d); a faster twist is scaled down, direction kept. Default 0.5 (the
+    /// impedance law lags its target and overshoots the desired speed by up to ≈ 25 % on the
+    /// fixture, and 0.7 still tripped the reflex). At
+    /// the fixture's catch pose 1 m/s straight down needs 2.84 rad/s on joint 3 (limit 2.175),
+    /// and the learned KMP asks for 1.6 m/s after contact: unscaled, both trip the robot's
+    /// joint-velocity reflex.
+    pub joint_speed_fraction: f64,
+    /// The EE counts as slow below this speed, m/s. Default 0.02.
+    pub hold_speed: f64,
+    /// How long the EE must stay slow in PostCatch before Hold, s. Default 0.2.
+    pub hold_time: f64,
+}
+
+impl Default for CatcherConfig {
+    fn default() -> Self {
+        Self {
+            method: Method::default(),
+            planner: PlannerConfig {
+                dt: 4e-3,
+                ..PlannerConfig::default()
+            },
+            controller: ControllerConfig::default(),
+            contact: ContactConfig::default(),
+            pre_catch_stiffness: Gains::PAPER_TRANSLATIONAL_STIFFNESS,
+            fault_stiffness: 250.0,
+            wrench_max_age: 5e-3,
+            object_max_age: 20e-3,
+            joint_speed_fraction: 0.5,
+            hold_speed: 0.02,
+            hold_time: 0.2,
+        }
+    }
+}
+
+impl CatcherConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), CatcherError> {
+        self.planner.validate().map_err(CatcherError::Planner)?;
+        self.controller
+            .validate()
+            .map_err(CatcherError::Controller)?;
+        self.contact.validate()?;
+        positive("catcher.pre_catch_stiffness", self.pre_catch_stiffness)?;
+        positive("catcher.fault_stiffness", self.fault_stiffness)?;
+        positive("catcher.wrench_max_age", self.wrench_max_age)?;
+        positive("catcher.object_max_age", self.object_max_age)?;
+        crate::error::in_range(
+            "catcher.joint_speed_fraction",
+            self.joint_speed_fraction,
+            1e-3,
+            1.0,
+        )?;
+        positive("catcher.hold_speed", self.hold_speed)?;
+        positive("catcher.hold_time", self.hold_time)?;
+        self.replan_period()?;
+        Ok(())
+    }
+
+    /// Ticks per planner step: `planner.dt` must be a whole number (1–1000) of control periods.
+    fn replan_period(&self) -> Result<u32, CatcherError> {
+        let ratio = self.planner.dt / self.controller.period;
+        let n = libm::round(ratio);
+        if !(1.0..=1000.0).contains(&n) || libm::fabs(ratio - n) > 1e-6 {
+            return Err(CatcherError::Invalid(InputError::Malformed {
+                field: "planner.dt",
+                reason: "must be a whole number (1 to 1000) of controller periods",
+            }));
+        }
+        Ok(n as u32)
+    }
+}
+
+/// Errors of building a [`Catcher`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum CatcherError {
+    /// A catcher setting is out of range; the field is named.
+    Invalid(InputError),
+    /// The planner configuration is invalid.
+    Planner(PlanError),
+    /// The controller configuration is invalid.
+    Controller(ControlError),
+    /// The method needs the learned post-catch model (KMP and HVS) and none was given.
+    MissingModel {
+        /// The method that needs it.
+        method: Method,
+    },
+}
+
+impl From<InputError> for CatcherError {
+    fn from(e: InputError) -> Self {
+        Self::Invalid(e)
+    }
+}
+
+impl fmt::Display for CatcherError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Invalid(e) => write!(f, "invalid catcher setting: {e}"),
+            Self::Planner(e) => write!(f, "invalid planner setting: {e}"),
+            Self::Controller(e) => write!(f, "invalid controller setting: {e}"),
+            Self::MissingModel { method } => write!(
+                f,
+                "`model`: method {method:?} needs the learned post-catch model (KMP and HVS)"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for CatcherError {}
+
+/// Where the catcher is in a catch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// Holding the initial pose, waiting for the object.
+    #[default]
+    Idle,
+    /// The object is in flight: planning and tracking the catch.
+    PreCatch,
+    /// Contact declared: absorbing the impact.
+    PostCatch,
+    /// The object is at rest on the plate: holding.
+    Hold,
+    /// A bad input was seen: holding the last valid pose compliantly (latched).
+    Fault,
+}
+
+/// Why the catcher went to [`Phase::Fault`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultReason {
+    /// An input is NaN/∞; the field is named.
+    Input(InputError),
+    /// The robot time did not increase since the last tick, s.
+    TimeNotIncreasing {
+        /// Time of the last tick.
+        previous: f64,
+        /// Time of this tick.
+        now: f64,
+    },
+    /// The wrench sample is older than [`CatcherConfig::wrench_max_age`] (or from the future).
+    StaleWrench {
+        /// Robot time minus wrench time, s.
+        age: f64,
+    },
+    /// The object information is older than [`CatcherConfig::object_max_age`] in PreCatch (or
+    /// from the future).
+    StaleObject {
+        /// Robot time minus object time, s.
+        age: f64,
+    },
+    /// The impedance law could not be evaluated.
+    Control(ControlFault),
+}
+
+/// How a tick went.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Status {
+    /// The phase's law was applied.
+    #[default]
+    Nominal,
+    /// In fault: the reason it was entered (repeated every tick until a new catcher is made).
+    Fault(FaultReason),
+}
+
+/// Object information: a ballistic estimate and the time of its epoch state (robot clock).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectObservation {
+    /// The flight from the estimated state.
+    pub ballistic: Ballistic,
+    /// Time of the estimate, s.
+    pub time: f64,
+}
+
+/// One tick's inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TickInput {
+    /// The robot state (its `time` is the tick's clock).
+    pub robot: RobotState,
+    /// The latest wrist F/T sample, sensor frame, bias removed, N and Nm.
+    pub wrench: Wrench,
+    /// Time of the wrench sample, s.
+    pub wrench_time: f64,
+    /// The latest object information, if any arrived (may repeat the previous one).
+    pub object: Option<ObjectObservation>,
+}
+
+/// One tick's outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TickOutput {
+    /// Joint torques to command (gravity excluded), Nm: finite, within τ_max and the rate limit.
+    pub torque: Vector7,
+    /// Desired EE pose.
+    pub desired_pose: Pose,
+    /// Desired EE twist, m/s and rad/s.
+    pub desired_twist: Twist,
+    /// Active translational stiffness, N/m.
+    pub stiffness: Matrix3<f64>,
+    /// Phase after this tick.
+    pub phase: Phase,
+    /// Status of the last plan (Idle before the first).
+    pub planner_status: PlanStatus,
+    /// The controller's status.
+    pub control_status: ControlStatus,
+    /// Predicted catching point of the last plan, if any.
+    pub catching_point: Option<CatchingPoint>,
+    /// Predicted relative velocity at contact (EE minus object) of the last plan, m/s.
+    pub relative_velocity: Option<Vector3<f64>>,
+    /// Estimated contact force on the plate, in `O`, N.
+    pub contact_force: Vector3<f64>,
+    /// The desired twist was scaled down to the joint-speed bound
+    /// ([`CatcherConfig::joint_speed_fraction`]), by this factor (1 = not scaled).
+    pub twist_scale: f64,
+}
+
+/// State captured at the contact trigger.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Contact {
+    time: f64,
+    position: Vector3<f64>,
+}
+
+/// The catching phase machine. Owns all of its working memory.
+#[derive(Debug, Clone)]
+pub struct Catcher {
+    config: CatcherConfig,
+    replan_period: u32,
+    planner: Planner<PLANNER_CAPACITY>,
+    controller: CartesianImpedance,
+    detector: ContactDetector,
+    model: Option<(Kmp, HumanVariableStiffness)>,
+    phase: Phase,
+    fault: Option<FaultReason>,
+    started: bool,
+    last_time: f64,
+    ticks_since_plan: u32,
+    initial: Pose,
+    posture: Vector7,
+    desired: Pose,
+    velocity: [f64; 6],
+    contact: Option<Contact>,
+    twist_scale: f64,
+    slow_since: Option<f64>,
+    stiffness: Matrix3<f64>,
+    last_valid_pose: Pose,
+    last_object: Option<ObjectObservation>,
+}
+
+impl Catcher {
+    /// A catcher for `config` (validated here). `model` is the learned post-catch model; `VmIc`
+    /// uses its KMP, `VmVic` its KMP and HVS, `FpIc` neither (it may be `None` then).
+    pub fn new(
+        config: CatcherConfig,
+        model: Option<(Kmp, HumanVariableStiffness)>,
+    ) -> Result<Self, CatcherError> {
+        config.validate()?;
+        if config.method != Method::FpIc && model.is_none() {
+            return Err(CatcherError::MissingModel {
+                method: config.method,
+            });
+        }
+        let replan_period = config.replan_period()?;
+        Ok(Self {
+            config,
+            replan_period,
+            planner: Planner::new(config.planner).map_err(CatcherError::Planner)?,
+            controller: CartesianImpedance::new(config.controller)
+                .map_err(CatcherError::Controller)?,
+            detector: ContactDetector::new(config.contact, UnitQuaternion::identity())?,
+            model,
+            phase: Phase::Idle,
+            fault: None,
+            started: false,
+            last_time: 0.0,
+            ticks_since_plan: 0,
+            initial: Pose::default(),
+            posture: Vector7::zeros(),
+            desired: Pose::default(),
+            velocity: [0.0; 6],
+            contact: None,
+            twist_scale: 1.0,
+            slow_since: None,
+            stiffness: Matrix3::identity() * config.pre_catch_stiffness,
+            last_valid_pose: Pose::default(),
+            last_object: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CatcherConfig {
+        &self.config
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// One control tick. Never panics, never allocates.
+    pub fn step(&mut self, input: &TickInput, out: &mut TickOutput) -> Status {
+        if self.fault.is_none()
+            && let Err(reason) = self.check(input)
+        {
+            self.enter_fault(reason);
+        }
+        if self.fault.is_none() {
+            self.advance(input, out);
+        }
+        let (target, gains) = self.target();
+        let control = self.controller.compute(&input.robot, &target, &gains);
+        if self.fault.is_none()
+            && let ControlStatus::Fault(f) = control.status
+        {
+            self.enter_fault(FaultReason::Control(f));
+        }
+        if input.robot.time.is_finite() && input.robot.time > self.last_time {
+            self.last_time = input.robot.time;
+        }
+        out.torque = control.torque;
+        out.desired_pose = target.pose;
+        out.desired_twist = target.twist;
+        out.stiffness = gains.translational;
+        out.phase = self.phase;
+        out.control_status = control.status;
+        out.twist_scale = self.twist_scale;
+        let plan = self.planner.last_plan();
+        out.planner_status = plan.status;
+        out.catching_point = plan.catching_point;
+        out.relative_velocity = plan.catching_point.map(|c| c.relative_velocity());
+        match self.fault {
+            Some(reason) => Status::Fault(reason),
+            None => Status::Nominal,
+        }
+    }
+
+    /// Validates one tick's inputs against the configured ages and the last tick's time.
+    fn check(&self, input: &TickInput) -> Result<(), FaultReason> {
+        let s = &input.robot;
+        s.validate().map_err(FaultReason::Input)?;
+        all_finite("wrench.force", input.wrench.force.iter()).map_err(FaultReason::Input)?;
+        all_finite("wrench.torque", input.wrench.torque.iter()).map_err(FaultReason::Input)?;
+        crate::error::finite("wrench_time", input.wrench_time).map_err(FaultReason::Input)?;
+        if self.started && s.time <= self.last_time {
+            return Err(FaultReason::TimeNotIncreasing {
+                previous: self.last_time,
+                now: s.time,
+            });
+        }
+        let age = s.time - input.wrench_time;
+        if !(-1e-9..=self.config.wrench_max_age).contains(&age) {
+            return Err(FaultReason::StaleWrench { age });
+        }
+        if let Some(o) = &input.object {
+            crate::error::finite("object.time", o.time).map_err(FaultReason::Input)?;
+        }
+        let in_flight = self.phase == Phase::Idle || self.phase == Phase::PreCatch;
+        if let Some(o) = input.object.as_ref().or(self.last_object.as_ref())
+            && in_flight
+        {
+            let age = s.time - o.time;
+            if !(-1e-9..=self.config.object_max_age).contains(&age) {
+                return Err(FaultReason::StaleObject { age });
+            }
+        }
+        Ok(())
+    }
+
+    fn enter_fault(&mut self, reason: FaultReason) {
+        self.fault = Some(reason);
+        self.phase = Phase::Fault;
+        self.desired = self.last_valid_pose;
+        self.velocity = [0.0; 6];
+        self.stiffness = Matrix3::identity() * self.config.fault_stiffness;
+    }
+
+    /// The phase logic of a valid tick: transitions and the desired motion.
+    fn advance(&mut self, input: &TickInput, out: &mut TickOutput) {
+        let s = &input.robot;
+        let now = s.time;
+        if !self.started {
+            self.start(s);
+        }
+        let dt = if self.started && now > self.last_time {
+            now - self.last_time
+        } else {
+            0.0
+        };
+        self.started = true;
+        self.last_valid_pose = s.ee_pose;
+        let estimate = self.detector.update(s, &input.wrench);
+        out.contact_force = estimate.force;
+        self.twist_scale = 1.0;
+        if let Some(o) = input.object {
+            self.last_object = Some(o);
+        }
+
+        if self.phase == Phase::Idle && self.last_object.is_some() {
+            self.phase = Phase::PreCatch;
+            self.desired = Pose::new(s.ee_pose.position, self.initial.orientation);
+            self.ticks_since_plan = self.replan_period;
+        }
+        if (self.phase == Phase::Idle || self.phase == Phase::PreCatch) && estimate.in_contact {
+            self.enter_post_catch(s);
+        }
+        match self.phase {
+            Phase::Idle | Phase::Fault => {}
+            Phase::PreCatch => self.pre_catch(s, dt),
+            Phase::PostCatch => self.post_catch(s, dt),
+            Phase::Hold => {}
+        }
+    }
+
+    /// First valid tick: the initial pose, posture and the detector's tare.
+    fn start(&mut self, s: &RobotState) {
+        self.initial = s.ee_pose;
+        self.desired = s.ee_pose;
+        self.posture = s.q;
+        self.planner.reset(s.ee_pose.orientation);
+        // The configuration was validated in `new`, and the orientation is finite here.
+        if let Ok(d) = ContactDetector::new(self.config.contact, s.ee_pose.orientation) {
+            self.detector = d;
+        }
+        self.controller.reset(&Vector7::zeros());
+    }
+
+    fn pre_catch(&mut self, s: &RobotState, dt: f64) {
+        if self.config.method == Method::FpIc {
+            self.desired = self.initial;
+            return;
+        }
+        if self.ticks_since_plan >= self.replan_period {
+            self.ticks_since_plan = 0;
+            if let Some(o) = self.last_object {
+                // Planned from the desired state, not the measured one: see the module docs.
+                let v = &self.velocity;
+                let commanded = Twist {
+                    linear: Vector3::new(v[0], v[1], v[2]),
+                    angular: Vector3::new(v[3], v[4], v[5]),
+                };
+                let plan =
+                    self.planner
+                        .plan(s.time, &self.desired, &commanded, &o.ballistic, o.time);
+                self.velocity = match plan.status {
+                    PlanStatus::Planned | PlanStatus::Degraded => plan.velocity,
+                    _ => [0.0; 6],
+                };
+            }
+        }
+        self.limit_joint_speed(s);
+        self.ticks_since_plan = self.ticks_since_plan.saturating_add(1);
+        let v = Vector3::new(self.velocity[0], self.velocity[1], self.velocity[2]);
+        let w = Vector3::new(self.velocity[3], self.velocity[4], self.velocity[5]);
+        self.desired.position += v * dt;
+        self.desired.orientation =
+            UnitQuaternion::from_scaled_axis(w * dt) * self.desired.orientation;
+    }
+
+    fn enter_post_catch(&mut self, s: &RobotState) {
+        self.phase = Phase::PostCatch;
+        let position = s.ee_pose.position;
+        self.contact = Some(Contact {
+            time: s.time,
+            position,
+        });
+        self.velocity = [0.0; 6];
+        self.slow_since = None;
+        if let Some((kmp, _)) = &mut self.model {
+            let point = kmp::CatchingPoint {
+                position,
+                velocity: s.ee_twist().linear,
+            };
+            // Finite by the tick's validation; on failure the KMP keeps its last adaptation.
+            let _ = kmp.adapt(&point);
+        }
+        self.desired = match self.config.method {
+            Method::FpIc => self.initial,
+            _ => Pose::new(position, self.initial.orientation),
+        };
+    }
+
+    fn post_catch(&mut self, s: &RobotState, dt: f64) {
+        let Some(contact) = self.contact else {
+            return;
+        };
+        let method = self.config.method;
+        if method != Method::FpIc
+            && let Some((kmp, hvs)) = &self.model
+        {
+            if let Ok(k) = kmp.evaluate(s.time - contact.time) {
+                self.velocity = [k.velocity.x, k.velocity.y, k.velocity.z, 0.0, 0.0, 0.0];
+            }
+            if method == Method::VmVic {
+                let d = HumanVariableStiffness::relative_distance(
+                    &s.ee_pose.position,
+                    &contact.position,
+                    &-Vector3::z(),
+                );
+                if let Ok(k) = hvs.evaluate(d) {
+                    self.stiffness = k.stiffness;
+                }
+            }
+        }
+        if method != Method::FpIc {
+            // The KMP's velocity integrated from the contact state: its own position while the
+            // joint-speed bound does not bite (the KMP's velocity is its position's derivative
+            // and it passes through the contact state), a slowed copy of it when it does.
+            self.limit_joint_speed(s);
+            let v = Vector3::new(self.velocity[0], self.velocity[1], self.velocity[2]);
+            self.desired.position += v * dt;
+        }
+        let speed = s.ee_twist().linear.norm();
+        if speed < self.config.hold_speed {
+            let since = *self.slow_since.get_or_insert(s.time);
+            if s.time - since >= self.config.hold_time {
+                self.phase = Phase::Hold;
+                self.velocity = [0.0; 6];
+            }
+        } else {
+            self.slow_since = None;
+        }
+    }
+
+    /// Scales the desired twist so that its minimum-norm joint velocity J⁺ẋ_d stays within
+    /// [`CatcherConfig::joint_speed_fraction`] of each joint's limit. Near a singularity (JJᵀ
+    /// not positive definite) the twist is left as it is; the controller handles that case.
+    fn limit_joint_speed(&mut self, s: &RobotState) {
+        let v = Vector6::from_row_slice(&self.velocity);
+        let j = &s.jacobian;
+        let Some(c) = Cholesky::new(j * j.transpose()) else {
+            return;
+        };
+        let dq = j.transpose() * c.solve(&v);
+        let limits = &self.config.controller.limits.joint.dq_max;
+        let fraction = self.config.joint_speed_fraction;
+        let scale = dq
+            .iter()
+            .zip(limits)
+            .map(|(d, m)| {
+                let need = libm::fabs(*d);
+                if need > fraction * m {
+                    fraction * m / need
+                } else {
+                    1.0
+                }
+            })
+            .fold(1.0_f64, f64::min);
+        if scale < 1.0 {
+            for x in &mut self.velocity {
+                *x *= scale;
+            }
+            self.twist_scale = self.twist_scale.min(scale);
+        }
+    }
+
+    /// The controller's target and gains for the current phase.
+    fn target(&self) -> (Target, Gains) {
+        let k = match self.phase {
+            Phase::Idle | Phase::PreCatch => Matrix3::identity() * self.config.pre_catch_stiffness,
+            Phase::PostCatch | Phase::Hold => match self.config.method {
+                Method::VmVic => self.stiffness,
+                _ => Matrix3::identity() * self.config.pre_catch_stiffness,
+            },
+            Phase::Fault => Matrix3::identity() * self.config.fault_stiffness,
+        };
+        let v = &self.velocity;
+        let target = Target {
+            pose: self.desired,
+            twist: Twist {
+                linear: Vector3::new(v[0], v[1], v[2]),
+                angular: Vector3::new(v[3], v[4], v[5]),
+            },
+            posture: self.posture,
+        };
+        (target, Gains::new(k))
+    }
+}

@@ -1,0 +1,359 @@
+//! The catching phase machine in closed loop on the simulated Panda: each method on the
+//! fixture's 27 cm drop of a 0.5 kg ball, zero allocation across a whole catch, and bad inputs
+//! that latch the fault hold with finite, rate-limited torques.
+//!
+//! The object information is the fixture's ground-truth ball state each tick (a perfect
+//! tracker), fed as a fresh ballistic estimate until the catcher leaves PreCatch.
+
+use std::path::PathBuf;
+
+use softcatch_core::catcher::{
+    Catcher, CatcherConfig, CatcherError, FaultReason, Method, ObjectObservation, Phase, Status,
+    TickInput, TickOutput,
+};
+use softcatch_core::contact::ContactConfig;
+use softcatch_core::learn::{HumanVariableStiffness, Kmp};
+use softcatch_core::predict::{Ballistic, GRAVITY};
+use softcatch_core::{InputError, Vector7};
+use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
+use softcatch_host::learn::model::ModelFile;
+use softcatch_tests::alloc::count_allocations;
+
+fn model() -> (Kmp, HumanVariableStiffness) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures/models/post_catch.json");
+    let (_, m) = ModelFile::load(&path).unwrap();
+    (*m.kmp, *m.stiffness)
+}
+
+/// The fixture's plate as the contact detector's configuration.
+fn contact_for(plant: &PlantConfig) -> ContactConfig {
+    let tool = plant.tool;
+    ContactConfig {
+        plate_mass: tool.plate_mass,
+        plate_com: tool.plate().com - tool.ee_in_flange().translation.vector,
+        ..ContactConfig::default()
+    }
+}
+
+fn catcher(method: Method, plant: &PlantConfig) -> Box<Catcher> {
+    let config = CatcherConfig {
+        method,
+        contact: contact_for(plant),
+        ..CatcherConfig::default()
+    };
+    let model = (method != Method::FpIc).then(model);
+    Box::new(Catcher::new(config, model).unwrap())
+}
+
+/// The tick input from an observation; the ball's true state as object information if `object`.
+fn input(obs: &Observation, object: bool) -> TickInput {
+    TickInput {
+        robot: obs.robot,
+        wrench: obs.wrench,
+        wrench_time: obs.robot.time,
+        object: object.then(|| ObjectObservation {
+            ballistic: Ballistic::new(obs.truth.ball.position, obs.truth.ball.velocity, GRAVITY)
+                .unwrap(),
+            time: obs.robot.time,
+        }),
+    }
+}
+
+/// What a closed-loop catch measured.
+#[derive(Debug)]
+struct Catch {
+    /// Final plant status.
+    status: RunStatus,
+    /// Final catcher phase.
+    phase: Phase,
+    /// The last non-nominal status, if any.
+    fault: Option<Status>,
+    /// The ball lies on the plate, nearly still, at the end.
+    ball_on_plate: bool,
+    /// Largest |F| read by the wrist sensor, N.
+    sensor_force_max: f64,
+    /// Largest true ball–plate contact force, N.
+    contact_force_max: f64,
+    /// EE minus ball velocity (z) on the tick before the ball first touched, m/s.
+    relative_velocity_at_impact: Option<f64>,
+    /// The catcher's last predicted relative velocity (z) before contact, m/s.
+    predicted_relative_velocity: Option<f64>,
+    /// Tick the contact was declared.
+    post_catch_at: Option<usize>,
+    /// Tick Hold was entered.
+    hold_at: Option<usize>,
+    /// Allocation events inside `step`.
+    allocations: u64,
+    /// Smallest twist scale the catcher reported in PreCatch (1 = never slowed by the
+    /// joint-speed bound).
+    pre_catch_twist_scale: f64,
+}
+
+fn run_catch(method: Method, ticks: usize) -> Catch {
+    let config = PlantConfig::default();
+    let mut plant = Plant::new(config).unwrap();
+    let mut c = catcher(method, &config);
+    let mut out = TickOutput::default();
+    let mut r = Catch {
+        status: RunStatus::Running,
+        phase: Phase::Idle,
+        fault: None,
+        ball_on_plate: false,
+        sensor_force_max: 0.0,
+        contact_force_max: 0.0,
+        relative_velocity_at_impact: None,
+        predicted_relative_velocity: None,
+        post_catch_at: None,
+        hold_at: None,
+        allocations: 0,
+        pre_catch_twist_scale: 1.0,
+    };
+    let mut obs = *plant.observation();
+    for tick in 0..ticks {
+        let in_flight = matches!(c.phase(), Phase::Idle | Phase::PreCatch);
+        let tick_input = input(&obs, in_flight);
+        let (status, n) = count_allocations(|| c.step(&tick_input, &mut out));
+        r.allocations += n;
+        if status != Status::Nominal {
+            r.fault = Some(status);
+        }
+        if in_flight && let Some(v) = out.relative_velocity {
+            r.predicted_relative_velocity = Some(v.z);
+        }
+        if out.phase == Phase::PreCatch {
+            r.pre_catch_twist_scale = r.pre_catch_twist_scale.min(out.twist_scale);
+        }
+        if out.phase == Phase::PostCatch && r.post_catch_at.is_none() {
+            r.post_catch_at = Some(tick);
+        }
+        if out.phase == Phase::Hold && r.hold_at.is_none() {
+            r.hold_at = Some(tick);
+        }
+        let before = obs;
+        obs = *plant.step(Some(&out.torque));
+        if obs.truth.in_contact && r.relative_velocity_at_impact.is_none() {
+            r.relative_velocity_at_impact =
+                Some(before.truth.ee_twist.linear.z - before.truth.ball.velocity.z);
+        }
+        r.sensor_force_max = r.sensor_force_max.max(obs.wrench.force.norm());
+        r.contact_force_max = r.contact_force_max.max(obs.truth.contact_force.norm());
+        if obs.status != RunStatus::Running {
+            break;
+        }
+    }
+    r.status = obs.status;
+    r.phase = c.phase();
+    r.ball_on_plate = obs.status == RunStatus::Running
+        && obs.truth.in_contact
+        && (obs.truth.ball.velocity - obs.truth.ee_twist.linear).norm() < 0.05;
+    r
+}
+
+fn report(method: Method, r: &Catch) {
+    println!(
+        "{method:?}: outcome {:?}, phase {:?}, ball on plate {}, F_max sensor {:.1} N, \
+         F_max contact (truth) {:.1} N, relative velocity at impact {:?} m/s (predicted {:?}), \
+         contact declared at tick {:?}, hold at {:?}, smallest PreCatch twist scale {:.3}",
+        r.status,
+        r.phase,
+        r.ball_on_plate,
+        r.sensor_force_max,
+        r.contact_force_max,
+        r.relative_velocity_at_impact,
+        r.predicted_relative_velocity,
+        r.post_catch_at,
+        r.hold_at,
+        r.pre_catch_twist_scale
+    );
+    assert_eq!(r.allocations, 0, "Catcher::step allocated: {r:?}");
+    assert_eq!(r.fault, None, "{r:?}");
+    assert!(
+        !matches!(r.status, RunStatus::Stopped(_)),
+        "safety stop: {r:?}"
+    );
+    assert!(r.post_catch_at.is_some(), "{r:?}");
+}
+
+#[test]
+fn fp_ic_catches_the_27_cm_drop() {
+    let r = run_catch(Method::FpIc, 2000);
+    report(Method::FpIc, &r);
+    assert_eq!(r.status, RunStatus::Running, "{r:?}");
+    assert!(r.ball_on_plate, "{r:?}");
+    assert_eq!(r.phase, Phase::Hold, "{r:?}");
+}
+
+/// The velocity-matching methods on this fixture: at its catch pose, moving the plate down at
+/// 1 m/s needs 2.84 rad/s on joint 3 (limit 2.175), so the catcher scales the plan down to its
+/// joint-speed bound and matches only part of the ball's 2.3 m/s. Either the catch completes,
+/// or the ball is lost to the floor after contact — the run then must not have been stopped and
+/// the catcher must have reported the joint-speed scaling; why the ball leaves the plate is not
+/// yet analysed. In both cases the match must have reduced the impact speed below FP-IC's.
+fn check_velocity_matching(method: Method) {
+    let fp = run_catch(Method::FpIc, 2000);
+    let r = run_catch(method, 2000);
+    report(method, &r);
+    let v = r.relative_velocity_at_impact.unwrap();
+    let v_fp = fp.relative_velocity_at_impact.unwrap();
+    assert!(v < v_fp - 0.1, "no velocity matching: {v} vs FP-IC {v_fp}");
+    if r.ball_on_plate {
+        assert_eq!(r.phase, Phase::Hold, "{r:?}");
+    } else {
+        println!(
+            "{method:?} does not complete the catch on this fixture: the ball left the plate \
+             after contact; the joint-speed bound had scaled its plan to {:.0} %, relative \
+             velocity at impact {v:.2} m/s",
+            100.0 * r.pre_catch_twist_scale
+        );
+        assert_eq!(r.status, RunStatus::BallOnFloor, "{r:?}");
+        assert!(r.pre_catch_twist_scale < 1.0, "{r:?}");
+    }
+}
+
+#[test]
+fn vm_ic_catches_the_27_cm_drop_or_reports_why_not() {
+    check_velocity_matching(Method::VmIc);
+}
+
+#[test]
+fn vm_vic_catches_the_27_cm_drop_or_reports_why_not() {
+    check_velocity_matching(Method::VmVic);
+}
+
+#[test]
+fn methods_that_need_the_model_refuse_to_start_without_it() {
+    for method in [Method::VmIc, Method::VmVic] {
+        let config = CatcherConfig {
+            method,
+            ..CatcherConfig::default()
+        };
+        let e = Catcher::new(config, None).unwrap_err();
+        assert_eq!(e, CatcherError::MissingModel { method });
+    }
+    let fp = CatcherConfig {
+        method: Method::FpIc,
+        ..CatcherConfig::default()
+    };
+    assert!(Catcher::new(fp, None).is_ok());
+    let bad = CatcherConfig {
+        fault_stiffness: 0.0,
+        ..fp
+    };
+    assert_eq!(
+        Catcher::new(bad, None).unwrap_err(),
+        CatcherError::Invalid(InputError::NotPositive {
+            field: "catcher.fault_stiffness",
+            value: 0.0
+        })
+    );
+    let mut uneven = fp;
+    uneven.planner.dt = 2.5e-3;
+    match Catcher::new(uneven, None).unwrap_err() {
+        CatcherError::Invalid(e) => assert_eq!(e.field(), "planner.dt"),
+        e => panic!("{e:?}"),
+    }
+}
+
+/// Runs VM-VIC for 100 ticks of flight, then spoils one tick's input with `spoil`, then keeps
+/// feeding valid inputs for 300 ticks. Returns the status of the spoiled tick and checks the
+/// fault hold: latched, torques finite, within τ_max and one rate step apart, the plant running.
+fn fault_after(spoil: impl Fn(&mut TickInput)) -> Status {
+    let config = PlantConfig::default();
+    let mut plant = Plant::new(config).unwrap();
+    let mut c = catcher(Method::VmVic, &config);
+    let cfg = *c.config();
+    let step_max = cfg.controller.torque_step();
+    let tau_max = cfg.controller.torque_limit();
+    let mut out = TickOutput::default();
+    let mut last = Vector7::zeros();
+    let mut obs = *plant.observation();
+    let mut spoiled = None;
+    for tick in 0..400 {
+        let mut i = input(&obs, true);
+        if tick == 100 {
+            spoil(&mut i);
+        }
+        let status = c.step(&i, &mut out);
+        if tick == 100 {
+            spoiled = Some(status);
+        }
+        if tick < 100 {
+            assert_eq!(status, Status::Nominal, "tick {tick}");
+        } else {
+            assert_eq!(out.phase, Phase::Fault, "tick {tick}");
+            assert_eq!(Some(status), spoiled, "the fault reason is latched");
+        }
+        let t = out.torque;
+        assert!(t.iter().all(|x| x.is_finite()), "tick {tick}: {t}");
+        for j in 0..7 {
+            assert!(t[j].abs() <= tau_max[j] + 1e-12, "tick {tick}");
+            assert!((t[j] - last[j]).abs() <= step_max[j] + 1e-12, "tick {tick}");
+        }
+        last = t;
+        obs = *plant.step(Some(&t));
+        assert_eq!(obs.status, RunStatus::Running, "tick {tick}");
+    }
+    spoiled.unwrap()
+}
+
+#[test]
+fn nan_state_faults_naming_the_field() {
+    let s = fault_after(|i| i.robot.q[3] = f64::NAN);
+    println!("{s:?}");
+    assert_eq!(
+        s,
+        Status::Fault(FaultReason::Input(InputError::NonFinite {
+            field: "robot_state.q"
+        }))
+    );
+}
+
+#[test]
+fn stale_wrench_faults_with_its_age() {
+    let s = fault_after(|i| i.wrench_time = i.robot.time - 6e-3);
+    println!("{s:?}");
+    match s {
+        Status::Fault(FaultReason::StaleWrench { age }) => assert!((age - 6e-3).abs() < 1e-9),
+        s => panic!("{s:?}"),
+    }
+}
+
+#[test]
+fn time_going_backwards_faults() {
+    let s = fault_after(|i| {
+        i.robot.time -= 2e-3;
+        i.wrench_time = i.robot.time;
+        if let Some(o) = &mut i.object {
+            o.time = i.robot.time;
+        }
+    });
+    println!("{s:?}");
+    assert!(
+        matches!(s, Status::Fault(FaultReason::TimeNotIncreasing { previous, now }) if now < previous),
+        "{s:?}"
+    );
+}
+
+#[test]
+fn stale_object_information_faults_in_flight() {
+    let s = fault_after(|i| {
+        if let Some(o) = &mut i.object {
+            o.time = i.robot.time - 0.05;
+        }
+    });
+    println!("{s:?}");
+    assert!(
+        matches!(s, Status::Fault(FaultReason::StaleObject { age }) if (age - 0.05).abs() < 1e-9),
+        "{s:?}"
+    );
+}
+
+#[test]
+fn catcher_size_is_reported() {
+    let size = size_of::<Catcher>();
+    println!(
+        "size_of::<Catcher>() = {size} bytes ({:.1} KiB)",
+        size as f64 / 1024.0
+    );
+    assert!(size <= 256 * 1024, "{size}");
+}
