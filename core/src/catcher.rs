@@ -34,7 +34,7 @@
 
 use core::fmt;
 
-use nalgebra::{Cholesky, Matrix3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Cholesky, Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
 use crate::contact::{ContactConfig, ContactDetector};
 use crate::control::{
@@ -281,10 +281,14 @@ pub struct TickOutput {
     pub desired_twist: Twist,
     /// Active translational stiffness, N/m.
     pub stiffness: Matrix3<f64>,
+    /// Damping the controller applied (6×6, N·s/m and Nm·s/rad; zero on a controller fault).
+    pub damping: Matrix6<f64>,
     /// Phase after this tick.
     pub phase: Phase,
     /// Status of the last plan (Idle before the first).
     pub planner_status: PlanStatus,
+    /// Largest ADMM iteration count over the six axes of the last plan.
+    pub planner_iterations: u32,
     /// The controller's status.
     pub control_status: ControlStatus,
     /// Predicted catching point of the last plan, if any.
@@ -405,11 +409,13 @@ impl Catcher {
         out.desired_pose = target.pose;
         out.desired_twist = target.twist;
         out.stiffness = gains.translational;
+        out.damping = control.damping;
         out.phase = self.phase;
         out.control_status = control.status;
         out.twist_scale = self.twist_scale;
         let plan = self.planner.last_plan();
         out.planner_status = plan.status;
+        out.planner_iterations = plan.axes.iter().map(|a| a.iterations).max().unwrap_or(0);
         out.catching_point = plan.catching_point;
         out.relative_velocity = plan.catching_point.map(|c| c.relative_velocity());
         match self.fault {

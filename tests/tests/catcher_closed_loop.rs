@@ -123,6 +123,7 @@ fn run_catch(method: Method, ticks: usize) -> Catch {
         if out.phase == Phase::PreCatch {
             r.pre_catch_twist_scale = r.pre_catch_twist_scale.min(out.twist_scale);
         }
+        assert!(out.damping.iter().all(|d| d.is_finite()), "tick {tick}");
         if out.phase == Phase::PostCatch && r.post_catch_at.is_none() {
             r.post_catch_at = Some(tick);
         }
