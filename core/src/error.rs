@@ -98,7 +98,7 @@ pub fn finite(field: &'static str, x: f64) -> Result<f64, InputError> {
 }
 
 /// `Ok(())` if every element is finite.
-pub(crate) fn all_finite<'a>(
+pub fn all_finite<'a>(
     field: &'static str,
     values: impl IntoIterator<Item = &'a f64>,
 ) -> Result<(), InputError> {

@@ -51,8 +51,8 @@
 //! Clarabel ≈ 1e-8 nominal, ≈ 2e-5 with a noisy object estimate). A single ρ with OSQP's rule
 //! converged slowly; per-class ρ balanced by that rule, and per-row ρ (a row away from its
 //! bound gets 1e-3 of its class's ρ), took 500 random instances from 122 unconverged within
-//! 4000 iterations to 12 (with the measured default ρ of [`Rho`]). The cold first tick is the exception (≈ 50–100 iterations on the
-//! vertical axis).
+//! 4000 iterations to 12 (with the measured default ρ of [`Rho`]). The cold first tick is the
+//! exception (≈ 50–100 iterations on the vertical axis).
 //!
 //! [`riccati`]: self#formulation-design-4
 
