@@ -1,0 +1,219 @@
+//! Wall time of one `Catcher::step` call in closed loop on the fixture, per method and per
+//! phase: full simulated catches of the 27 cm drop of a 0.5 kg ball (`PlantConfig::default()`,
+//! the sensor seed and the ball's start varied by up to ±1 cm across repetitions), repeated
+//! until each method has at least 10⁵ timed calls. Each call is timed with `Instant` and filed
+//! under the phase the catcher was in when the tick began; the plant's step and the building of
+//! the tick input stay outside the timed region. One whole catch per method runs first, untimed,
+//! as a warm-up (caches, branch predictors, page faults of the planner's working memory).
+//!
+//! Prints per method and phase: ticks, median, p99, p99.9 and worst µs and the worst as a share
+//! of the ~300 µs budget of a Franka control callback, with the number of calls over 1 ms (on a
+//! shared machine, preemptions rather than the code); and `size_of::<Catcher>()`. With
+//! `--json` it prints one JSON object instead:
+//! `{"fp-ic":{"idle":{"median_us":..,"p99_us":..,"p999_us":..,"max_us":..,"ticks":..},..},..,
+//! "catcher_bytes":..}` (phase keys `idle`, `precatch`, `postcatch`, `hold`, `fault`; a phase
+//! that was never timed is left out).
+//!
+//! The worst case on a shared, non-real-time machine is the scheduler's as much as the code's:
+//! run it pinned to one core, e.g.
+//! `taskset -c 0 cargo run --release -p softcatch-benches --bin step-wcet [--json]`.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use softcatch_benches::Summary;
+use softcatch_core::catcher::{
+    Catcher, CatcherConfig, Method, ObjectObservation, Phase, TickInput, TickOutput,
+};
+use softcatch_core::contact::ContactConfig;
+use softcatch_core::learn::{HumanVariableStiffness, Kmp};
+use softcatch_core::predict::{Ballistic, GRAVITY};
+use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
+use softcatch_host::learn::model::ModelFile;
+
+/// Timed calls per method, at least.
+const MIN_TICKS: usize = 100_000;
+/// Simulated length of one catch, ticks of 1 ms: flight (≈ 0.24 s), impact and a hold.
+const RUN_TICKS: usize = 1500;
+/// The FCI callback budget, µs.
+const BUDGET_US: f64 = 300.0;
+/// A call this slow was most likely preempted (the planner's solves stay well below), µs.
+const SLOW_US: f64 = 1000.0;
+
+const METHODS: [(Method, &str); 3] = [
+    (Method::FpIc, "fp-ic"),
+    (Method::VmIc, "vm-ic"),
+    (Method::VmVic, "vm-vic"),
+];
+
+const PHASES: [(Phase, &str); 5] = [
+    (Phase::Idle, "idle"),
+    (Phase::PreCatch, "precatch"),
+    (Phase::PostCatch, "postcatch"),
+    (Phase::Hold, "hold"),
+    (Phase::Fault, "fault"),
+];
+
+fn model() -> (Kmp, HumanVariableStiffness) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures/models/post_catch.json");
+    let (_, m) = ModelFile::load(&path).expect("the committed post-catch model loads");
+    (*m.kmp, *m.stiffness)
+}
+
+/// The fixture's plate as the contact detector's configuration.
+fn contact_for(plant: &PlantConfig) -> ContactConfig {
+    let tool = plant.tool;
+    ContactConfig {
+        plate_mass: tool.plate_mass,
+        plate_com: tool.plate().com - tool.ee_in_flange().translation.vector,
+        ..ContactConfig::default()
+    }
+}
+
+/// The tick input from an observation; the ball's true state as object information while the
+/// catcher is in flight (a perfect tracker, as in `tests/tests/catcher_closed_loop.rs`).
+fn input(obs: &Observation, in_flight: bool) -> TickInput {
+    let mut i = TickInput {
+        robot: obs.robot,
+        wrench: obs.wrench,
+        wrench_time: obs.robot.time,
+        ..TickInput::default()
+    };
+    if in_flight {
+        i.object = Ballistic::new(obs.truth.ball.position, obs.truth.ball.velocity, GRAVITY)
+            .ok()
+            .map(|ballistic| ObjectObservation {
+                ballistic,
+                time: obs.robot.time,
+            });
+    }
+    i
+}
+
+/// The plant for repetition `rep`: sensor seed `rep`, ball start moved by up to ±1 cm in x and y.
+fn plant_config(rep: usize) -> PlantConfig {
+    let base = PlantConfig::default();
+    // A low-discrepancy walk over the ±1 cm square, so that neighbouring repetitions differ.
+    let golden = 0.618_033_988_749_894_9;
+    let u = (rep as f64 * golden).fract();
+    let v = (rep as f64 * golden * golden).fract();
+    let mut ball0 = base.ball0;
+    ball0.position += Vector3::new(0.02 * u - 0.01, 0.02 * v - 0.01, 0.0);
+    PlantConfig {
+        seed: rep as u64,
+        ball0,
+        ..base
+    }
+}
+
+/// One catch; pushes the µs of each `step` into `us[phase at the start of the tick]` if timed.
+/// Returns the final plant status.
+fn run(method: Method, rep: usize, us: &mut [Vec<f64>; 5], timed: bool) -> RunStatus {
+    let plant_config = plant_config(rep);
+    let mut plant = Plant::new(plant_config).expect("valid plant configuration");
+    let config = CatcherConfig {
+        method,
+        contact: contact_for(&plant_config),
+        ..CatcherConfig::default()
+    };
+    let model = (method != Method::FpIc).then(model);
+    let mut catcher = Box::new(Catcher::new(config, model).expect("valid catcher configuration"));
+    let mut out = TickOutput::default();
+    let mut obs = *plant.observation();
+    for _ in 0..RUN_TICKS {
+        let phase = catcher.phase();
+        let tick_input = input(&obs, matches!(phase, Phase::Idle | Phase::PreCatch));
+        let t0 = Instant::now();
+        catcher.step(&tick_input, &mut out);
+        let dt = t0.elapsed();
+        if timed {
+            let k = PHASES
+                .iter()
+                .position(|(p, _)| *p == phase)
+                .expect("every phase is listed");
+            us[k].push(dt.as_secs_f64() * 1e6);
+        }
+        obs = *plant.step(Some(&out.torque));
+        if obs.status != RunStatus::Running {
+            break;
+        }
+    }
+    obs.status
+}
+
+fn main() {
+    let json = std::env::args().skip(1).any(|a| a == "--json");
+    let catcher_bytes = size_of::<Catcher>();
+    let mut report = serde_json::Map::new();
+    if !json {
+        println!(
+            "step-wcet: Catcher::step wall time on the fixture's 27 cm catch, ≥ {MIN_TICKS} \
+             timed calls per method; size_of::<Catcher>() = {catcher_bytes} bytes ({:.1} KiB)",
+            catcher_bytes as f64 / 1024.0
+        );
+        println!(
+            "{:<7} {:<10} {:>7} {:>10} {:>10} {:>10} {:>10} {:>8} {:>8}",
+            "method",
+            "phase",
+            "ticks",
+            "median µs",
+            "p99 µs",
+            "p99.9 µs",
+            "max µs",
+            "max/300",
+            "> 1 ms"
+        );
+    }
+    for (method, name) in METHODS {
+        let mut us: [Vec<f64>; 5] = Default::default();
+        run(method, usize::MAX / 2, &mut us, false);
+        let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
+        let mut rep = 0;
+        while us.iter().map(Vec::len).sum::<usize>() < MIN_TICKS {
+            let status = run(method, rep, &mut us, true);
+            *outcomes.entry(format!("{status:?}")).or_default() += 1;
+            rep += 1;
+        }
+        let mut phases = serde_json::Map::new();
+        for ((_, phase), samples) in PHASES.iter().zip(&us) {
+            let Some(s) = Summary::of(samples) else {
+                continue;
+            };
+            if json {
+                phases.insert(
+                    (*phase).to_owned(),
+                    serde_json::json!({
+                        "median_us": s.median,
+                        "p99_us": s.p99,
+                        "p999_us": s.p999,
+                        "max_us": s.max,
+                        "ticks": s.count,
+                    }),
+                );
+            } else {
+                let slow = samples.iter().filter(|&&t| t > SLOW_US).count();
+                println!(
+                    "{name:<7} {phase:<10} {:>7} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>7.1} % \
+                     {slow:>8}",
+                    s.count,
+                    s.median,
+                    s.p99,
+                    s.p999,
+                    s.max,
+                    100.0 * s.max / BUDGET_US
+                );
+            }
+        }
+        if json {
+            report.insert(name.to_owned(), serde_json::Value::Object(phases));
+        } else {
+            println!("{name:<7} {rep} catches, plant outcomes {outcomes:?}");
+        }
+    }
+    if json {
+        report.insert("catcher_bytes".to_owned(), catcher_bytes.into());
+        println!("{}", serde_json::Value::Object(report));
+    }
+}
