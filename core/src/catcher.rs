@@ -27,10 +27,32 @@
 //! on the fixture the plate never accelerated (relative velocity 2.2 m/s at impact instead of
 //! velocity matching). The measured pose enters once, when PreCatch begins.
 //!
-//! After contact the desired position is the KMP's velocity integrated from the measured contact
-//! position (the KMP is adapted at the measured contact state, so this is its own trajectory)
-//! and both phases scale the desired twist to [`CatcherConfig::joint_speed_fraction`] of the
-//! joint velocity limits. Hold keeps the last desired pose and stiffness with zero twist.
+//! After contact the KMP (adapted at the measured contact state) is followed along its own path
+//! with a time scaling: a phase σ replaces the time since contact and advances at a rate
+//! r ∈ (0, 1], dσ/dt = r. The desired position is the KMP's mean position at σ and the desired
+//! velocity r times its velocity there, so slowing down never bends the path (an earlier
+//! version scaled the velocity and integrated it: the slowed descent and the unslowed rise
+//! added up to a drift of several centimetres above the contact point). The rate is the
+//! smallest of
+//! - the joint-speed bound: the minimum-norm joint velocity J⁺ẋ_d within
+//!   [`CatcherConfig::joint_speed_fraction`] of the joint velocity limits (as before contact);
+//! - the keep-on-plate bound: the plate must not accelerate downwards faster than
+//!   [`CatcherConfig::max_downward_acceleration`], or the object — held by gravity alone — lifts
+//!   off. The KMP's own acceleration a(σ) (finite difference of its velocity) becomes r²·a
+//!   under the scaling, so r ≤ √(a_max / a_down). The human demonstrations start the yield at
+//!   the hands' post-impact speed; a robot that matched the object's velocity only partly
+//!   enters the KMP slower, and the KMP then asks for a downward acceleration of up to
+//!   ≈ 36 m/s² in the first 40 ms;
+//! - the previous rate plus [`CatcherConfig::rate_recovery`]·Δt (it recovers smoothly and
+//!   drops at once).
+//!
+//! Hold keeps the last desired pose and stiffness with zero twist.
+//!
+//! Impact forecast: each plan's catching point (for `FpIc`, the object's predicted arrival at
+//! the plate with the plate at rest) goes through the impact model ([`crate::impact`]) with
+//! the current J and M: the closing speed, impulse, peak force and peak joint torques for
+//! [`CatcherConfig::impact_duration`] and a half-sine pulse. [`TickOutput::impact`] carries it,
+//! and flags a catch whose impact torque alone would exceed τ_max on some joint.
 
 use core::fmt;
 
@@ -38,16 +60,24 @@ use nalgebra::{Cholesky, Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
 use crate::contact::{ContactConfig, ContactDetector};
 use crate::control::{
-    CartesianImpedance, ControlError, ControlFault, ControlStatus, ControllerConfig, Gains, Target,
+    CartesianImpedance, ControlError, ControlFault, ControlStatus, ControllerConfig, DampingDesign,
+    Gains, Target,
 };
 use crate::error::{InputError, all_finite, positive};
+use crate::impact::{ContactNormal, ImpactParams, PulseShape, predict_impact};
 use crate::learn::{HumanVariableStiffness, Kmp, kmp};
 use crate::plan::{CatchingPoint, PlanError, PlanStatus, Planner, PlannerConfig};
-use crate::predict::Ballistic;
+use crate::predict::{Ballistic, Crossing};
 use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
 
 /// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each).
 pub const PLANNER_CAPACITY: usize = 128;
+
+/// Standard gravity, m/s².
+const STANDARD_GRAVITY: f64 = 9.806_65;
+
+/// Step of the finite difference that gives the KMP's acceleration, s.
+const KMP_ACCELERATION_STEP: f64 = 2e-3;
 
 /// Which catching strategy to run (paper §IV).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -68,8 +98,19 @@ pub struct CatcherConfig {
     pub method: Method,
     /// The velocity-matching planner. Default: [`PlannerConfig::default`] with `dt` = 4 ms.
     pub planner: PlannerConfig,
-    /// The impedance controller. Default [`ControllerConfig::default`] (1 ms period).
+    /// The impedance controller. Default: [`ControllerConfig::default`] (1 ms period) with
+    /// [`DampingDesign::DoubleDiagonalisation`] instead of the paper's element-wise damping —
+    /// see [`CatcherConfig::rotational_stiffness`].
     pub controller: ControllerConfig,
+    /// Rotational stiffness per axis in every phase but Fault, Nm/rad. Default 80. The plate
+    /// must stay level while it moves through the post-catch trajectory or the ball rolls off:
+    /// measured on the fixture (VM-VIC, 27 cm), the controller's default 20 Nm/rad let the
+    /// plate tilt by up to 2.2° and the ball rolled 14 cm and fell off the edge within 1.3 s of
+    /// contact; at 80 Nm/rad it tilts by ≤ 1.5° and the catch completes. The paper's
+    /// element-wise damping 2ζ√K assumes unit inertia: at 80 Nm/rad it gives 12.6 Nm·s/rad on
+    /// the plate's ≈ 0.007 kg·m², a 1 ms discrete damping step of 1.8 (unstable at 2), which is
+    /// why the catcher damps by double diagonalisation with Λ by default.
+    pub rotational_stiffness: f64,
     /// The contact trigger. Default [`ContactConfig::default`] (3 N).
     pub contact: ContactConfig,
     /// Constant translational stiffness before contact (and after it for `FpIc`/`VmIc`), N/m.
@@ -95,6 +136,26 @@ pub struct CatcherConfig {
     pub hold_speed: f64,
     /// How long the EE must stay slow in PostCatch before Hold, s. Default 0.2.
     pub hold_time: f64,
+    /// Whether the KMP's horizontal components are followed after contact. Default `false`:
+    /// only its vertical component (the impact direction of a falling object — the paper
+    /// treats the fall as a 1-DoF motion) is followed and the plate holds the contact point
+    /// horizontally. The demonstrations' horizontal motion is the human pulling the box
+    /// towards the body; on a flat plate it rolls the ball off (measured on the fixture: the
+    /// ball drifted 17 cm and fell off the edge 1.3 s after contact).
+    pub kmp_lateral: bool,
+    /// Largest downward acceleration of the plate after contact, m/s². Default 0.7·g
+    /// (6.87 m/s²): the object rests on the plate by gravity alone and lifts off above 1 g.
+    pub max_downward_acceleration: f64,
+    /// How fast the post-catch time-scaling rate may recover towards 1, per second. Default 20
+    /// (from 0 to 1 in 50 ms); decreases are immediate.
+    pub rate_recovery: f64,
+    /// The object and the collision for the impact forecast. Default
+    /// [`ImpactParams::default`] (0.5 kg, restitution 0.5).
+    pub object: ImpactParams,
+    /// Assumed duration of the impact pulse for the forecast's peak force and torques, s.
+    /// Default 5 ms: deliberately short (conservative) — the fixture's ball–plate contact
+    /// lasts ≈ 8 ms; calibrate it from a recorded impact on the real plate.
+    pub impact_duration: f64,
 }
 
 impl Default for CatcherConfig {
@@ -105,7 +166,11 @@ impl Default for CatcherConfig {
                 dt: 4e-3,
                 ..PlannerConfig::default()
             },
-            controller: ControllerConfig::default(),
+            controller: ControllerConfig {
+                damping: DampingDesign::DoubleDiagonalisation,
+                ..ControllerConfig::default()
+            },
+            rotational_stiffness: 80.0,
             contact: ContactConfig::default(),
             pre_catch_stiffness: Gains::PAPER_TRANSLATIONAL_STIFFNESS,
             fault_stiffness: 250.0,
@@ -114,6 +179,11 @@ impl Default for CatcherConfig {
             joint_speed_fraction: 0.5,
             hold_speed: 0.02,
             hold_time: 0.2,
+            kmp_lateral: false,
+            max_downward_acceleration: 0.7 * STANDARD_GRAVITY,
+            rate_recovery: 20.0,
+            object: ImpactParams::default(),
+            impact_duration: 5e-3,
         }
     }
 }
@@ -128,6 +198,7 @@ impl CatcherConfig {
         self.contact.validate()?;
         positive("catcher.pre_catch_stiffness", self.pre_catch_stiffness)?;
         positive("catcher.fault_stiffness", self.fault_stiffness)?;
+        positive("catcher.rotational_stiffness", self.rotational_stiffness)?;
         positive("catcher.wrench_max_age", self.wrench_max_age)?;
         positive("catcher.object_max_age", self.object_max_age)?;
         crate::error::in_range(
@@ -138,6 +209,19 @@ impl CatcherConfig {
         )?;
         positive("catcher.hold_speed", self.hold_speed)?;
         positive("catcher.hold_time", self.hold_time)?;
+        positive(
+            "catcher.max_downward_acceleration",
+            self.max_downward_acceleration,
+        )?;
+        positive("catcher.rate_recovery", self.rate_recovery)?;
+        positive("catcher.object.object_mass", self.object.object_mass)?;
+        crate::error::in_range(
+            "catcher.object.restitution",
+            self.object.restitution,
+            0.0,
+            1.0,
+        )?;
+        positive("catcher.impact_duration", self.impact_duration)?;
         self.replan_period()?;
         Ok(())
     }
@@ -257,6 +341,18 @@ pub struct ObjectObservation {
     pub time: f64,
 }
 
+impl ObjectObservation {
+    /// The object information of a release trigger: an object let go at rest from a known
+    /// `position` (m, in `O`) at `time` (robot clock), falling under standard gravity.
+    pub fn released(position: Vector3<f64>, time: f64) -> Result<Self, InputError> {
+        crate::error::finite("release.time", time)?;
+        let ballistic = Ballistic::free_fall(position).map_err(|_| InputError::NonFinite {
+            field: "release.position",
+        })?;
+        Ok(Self { ballistic, time })
+    }
+}
+
 /// One tick's inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TickInput {
@@ -298,7 +394,93 @@ pub struct TickOutput {
     /// Estimated contact force on the plate, in `O`, N.
     pub contact_force: Vector3<f64>,
     /// The desired twist was scaled down to the joint-speed bound
-    /// ([`CatcherConfig::joint_speed_fraction`]), by this factor (1 = not scaled).
+    /// ([`CatcherConfig::joint_speed_fraction`]), by this factor (1 = not scaled). In PostCatch:
+    /// the KMP's time-scaling rate r (see the module docs).
+    pub twist_scale: f64,
+    /// KMP phase σ (time along the post-catch trajectory), s; 0 before contact.
+    pub kmp_phase: f64,
+    /// The impact forecast of the last plan, if the object's arrival is predicted.
+    pub impact: Option<ImpactForecast>,
+    /// This tick as one flat, fixed-size record (for logs and shared memory).
+    pub log: LogRecord,
+}
+
+/// The impact model's forecast for the planned (or, for `FpIc`, the expected) contact.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImpactForecast {
+    /// Closing speed along the plate normal (object towards plate), m/s.
+    pub closing_speed: f64,
+    /// Impulse exchanged, N·s.
+    pub impulse: f64,
+    /// Peak contact force for [`CatcherConfig::impact_duration`] (half-sine pulse), N.
+    pub peak_force: f64,
+    /// Peak joint torques of the impact alone, |τ_i|, Nm.
+    pub peak_torque: Vector7,
+    /// Largest |τ_i| / τ_max,i over the joints.
+    pub worst_ratio: f64,
+    /// The joint (0-based) of `worst_ratio`.
+    pub worst_joint: usize,
+    /// Some joint's impact torque alone exceeds τ_max.
+    pub exceeds_torque_limit: bool,
+}
+
+/// Bits of [`LogRecord::flags`].
+pub mod log_flags {
+    /// The contact trigger had fired (PostCatch or later).
+    pub const CONTACT: u32 = 1 << 0;
+    /// `catch_time` and `catch_position` hold a planned catching point.
+    pub const CATCHING_POINT: u32 = 1 << 1;
+    /// Some joint torque was clipped to τ_max.
+    pub const TORQUE_SATURATED: u32 = 1 << 2;
+    /// Some joint torque was clipped by the torque-rate limit.
+    pub const RATE_SATURATED: u32 = 1 << 3;
+    /// The desired twist was slowed (joint-speed or keep-on-plate bound).
+    pub const TWIST_SCALED: u32 = 1 << 5;
+    /// The impact forecast exceeds τ_max on some joint.
+    pub const IMPACT_TORQUE: u32 = 1 << 6;
+    /// The catcher is in Fault.
+    pub const FAULT: u32 = 1 << 7;
+}
+
+/// One tick, flat: what a log line or a shared-memory sample needs. Translational parts in
+/// `O`; the orientation is held during a catch.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LogRecord {
+    /// Robot time, s.
+    pub time: f64,
+    /// Phase after the tick.
+    pub phase: Phase,
+    /// Status of the last plan.
+    pub planner_status: PlanStatus,
+    /// Largest axis iteration count of the last plan.
+    pub planner_iterations: u32,
+    /// [`log_flags`] bits.
+    pub flags: u32,
+    /// Measured EE position, m.
+    pub ee_position: [f64; 3],
+    /// Measured EE linear velocity, m/s.
+    pub ee_velocity: [f64; 3],
+    /// Desired EE position, m.
+    pub desired_position: [f64; 3],
+    /// Desired EE linear velocity, m/s.
+    pub desired_velocity: [f64; 3],
+    /// Diagonal of the 6×6 stiffness, N/m and Nm/rad.
+    pub stiffness: [f64; 6],
+    /// Estimated contact force on the plate (tool load removed), in `O`, N.
+    pub contact_force: [f64; 3],
+    /// Commanded joint torques (gravity excluded), Nm.
+    pub tau: [f64; 7],
+    /// The last object estimate propagated to this tick: position, m.
+    pub object_position: [f64; 3],
+    /// The last object estimate propagated to this tick: velocity, m/s.
+    pub object_velocity: [f64; 3],
+    /// Time from this tick to the planned catching point, s (with `CATCHING_POINT`).
+    pub catch_time: f64,
+    /// Planned catching point, m (with `CATCHING_POINT`).
+    pub catch_position: [f64; 3],
+    /// KMP phase σ, s.
+    pub kmp_phase: f64,
+    /// Desired-twist scale or post-catch rate (1 = not slowed).
     pub twist_scale: f64,
 }
 
@@ -333,6 +515,9 @@ pub struct Catcher {
     stiffness: Matrix3<f64>,
     last_valid_pose: Pose,
     last_object: Option<ObjectObservation>,
+    kmp_phase: f64,
+    kmp_rate: f64,
+    impact: Option<ImpactForecast>,
 }
 
 impl Catcher {
@@ -372,6 +557,9 @@ impl Catcher {
             stiffness: Matrix3::identity() * config.pre_catch_stiffness,
             last_valid_pose: Pose::default(),
             last_object: None,
+            kmp_phase: 0.0,
+            kmp_rate: 1.0,
+            impact: None,
         })
     }
 
@@ -413,15 +601,104 @@ impl Catcher {
         out.phase = self.phase;
         out.control_status = control.status;
         out.twist_scale = self.twist_scale;
+        out.kmp_phase = self.kmp_phase;
+        out.impact = self.impact;
         let plan = self.planner.last_plan();
         out.planner_status = plan.status;
         out.planner_iterations = plan.axes.iter().map(|a| a.iterations).max().unwrap_or(0);
         out.catching_point = plan.catching_point;
         out.relative_velocity = plan.catching_point.map(|c| c.relative_velocity());
+        self.fill_log(input, &control, out);
         match self.fault {
             Some(reason) => Status::Fault(reason),
             None => Status::Nominal,
         }
+    }
+
+    /// The flat log record of this tick (from the tick's outputs, which are all set here).
+    fn fill_log(&self, input: &TickInput, control: &crate::control::Output, out: &mut TickOutput) {
+        let s = &input.robot;
+        let finite3 = |v: &Vector3<f64>| -> [f64; 3] {
+            if v.iter().all(|x| x.is_finite()) {
+                [v.x, v.y, v.z]
+            } else {
+                [0.0; 3]
+            }
+        };
+        let ee_velocity = if s.jacobian.iter().chain(s.dq.iter()).all(|x| x.is_finite()) {
+            finite3(&(s.jacobian.fixed_rows::<3>(0) * s.dq))
+        } else {
+            [0.0; 3]
+        };
+        let mut flags = 0;
+        if matches!(self.phase, Phase::PostCatch | Phase::Hold) || self.contact.is_some() {
+            flags |= log_flags::CONTACT;
+        }
+        if control.torque_saturated {
+            flags |= log_flags::TORQUE_SATURATED;
+        }
+        if control.rate_limited {
+            flags |= log_flags::RATE_SATURATED;
+        }
+        if self.twist_scale < 1.0 {
+            flags |= log_flags::TWIST_SCALED;
+        }
+        if self.impact.is_some_and(|i| i.exceeds_torque_limit) {
+            flags |= log_flags::IMPACT_TORQUE;
+        }
+        if self.fault.is_some() {
+            flags |= log_flags::FAULT;
+        }
+        let (catch_time, catch_position) = match out.catching_point {
+            Some(c) => {
+                flags |= log_flags::CATCHING_POINT;
+                (c.time - self.last_time, finite3(&c.position))
+            }
+            None => (0.0, [0.0; 3]),
+        };
+        let (object_position, object_velocity) = match self.last_object {
+            Some(o) => {
+                let st = o.ballistic.state_at(self.last_time - o.time);
+                (finite3(&st.position), finite3(&st.velocity))
+            }
+            None => ([0.0; 3], [0.0; 3]),
+        };
+        let k = control.stiffness;
+        out.log = LogRecord {
+            time: self.last_time,
+            phase: out.phase,
+            planner_status: out.planner_status,
+            planner_iterations: out.planner_iterations,
+            flags,
+            ee_position: finite3(&s.ee_pose.position),
+            ee_velocity,
+            desired_position: finite3(&out.desired_pose.position),
+            desired_velocity: finite3(&out.desired_twist.linear),
+            stiffness: [
+                k[(0, 0)],
+                k[(1, 1)],
+                k[(2, 2)],
+                k[(3, 3)],
+                k[(4, 4)],
+                k[(5, 5)],
+            ],
+            contact_force: finite3(&out.contact_force),
+            tau: [
+                out.torque[0],
+                out.torque[1],
+                out.torque[2],
+                out.torque[3],
+                out.torque[4],
+                out.torque[5],
+                out.torque[6],
+            ],
+            object_position,
+            object_velocity,
+            catch_time,
+            catch_position,
+            kmp_phase: self.kmp_phase,
+            twist_scale: self.twist_scale,
+        };
     }
 
     /// Validates one tick's inputs against the configured ages and the last tick's time.
@@ -517,6 +794,11 @@ impl Catcher {
     fn pre_catch(&mut self, s: &RobotState, dt: f64) {
         if self.config.method == Method::FpIc {
             self.desired = self.initial;
+            if self.ticks_since_plan >= self.replan_period {
+                self.ticks_since_plan = 0;
+                self.impact = self.forecast_at_rest(s);
+            }
+            self.ticks_since_plan = self.ticks_since_plan.saturating_add(1);
             return;
         }
         if self.ticks_since_plan >= self.replan_period {
@@ -535,6 +817,8 @@ impl Catcher {
                     PlanStatus::Planned | PlanStatus::Degraded => plan.velocity,
                     _ => [0.0; 6],
                 };
+                let relative = plan.catching_point.map(|c| c.object_velocity - c.velocity);
+                self.impact = relative.and_then(|v| self.forecast(s, &v));
             }
         }
         self.limit_joint_speed(s);
@@ -546,8 +830,59 @@ impl Catcher {
             UnitQuaternion::from_scaled_axis(w * dt) * self.desired.orientation;
     }
 
+    /// The impact forecast for an object arriving at `relative` velocity (object minus plate,
+    /// m/s) on the plate as it is now (normal: the EE z axis).
+    fn forecast(&self, s: &RobotState, relative: &Vector3<f64>) -> Option<ImpactForecast> {
+        let normal = s.ee_pose.orientation * Vector3::z();
+        let contact = ContactNormal::at_origin(normal).ok()?;
+        let impact = predict_impact(
+            &self.config.object,
+            &s.jacobian,
+            &s.mass,
+            &Vector7::zeros(),
+            &contact,
+            relative,
+        )
+        .ok()?;
+        let duration = self.config.impact_duration;
+        let shape = PulseShape::HalfSine;
+        let peak_force = impact.peak_force(duration, shape).ok()?;
+        let peak_torque = impact.peak_joint_torques(duration, shape).ok()?.abs();
+        let limit = self.config.controller.limits.joint.tau_max;
+        let (worst_joint, worst_ratio) = peak_torque
+            .iter()
+            .zip(&limit)
+            .map(|(t, m)| t / m)
+            .enumerate()
+            .fold(
+                (0, 0.0),
+                |best, (i, r)| if r > best.1 { (i, r) } else { best },
+            );
+        Some(ImpactForecast {
+            closing_speed: impact.closing_speed,
+            impulse: impact.impulse,
+            peak_force,
+            peak_torque,
+            worst_ratio,
+            worst_joint,
+            exceeds_torque_limit: worst_ratio > 1.0,
+        })
+    }
+
+    /// The forecast for the plate held where it is (`FpIc`): the object's predicted velocity
+    /// when its lowest point reaches the plate.
+    fn forecast_at_rest(&self, s: &RobotState) -> Option<ImpactForecast> {
+        let o = self.last_object?;
+        let height = s.ee_pose.position.z + self.config.planner.object_radius;
+        let t = o.ballistic.time_to_height(height, Crossing::Descending)?;
+        let arrival = o.ballistic.state_at(t);
+        self.forecast(s, &arrival.velocity)
+    }
+
     fn enter_post_catch(&mut self, s: &RobotState) {
         self.phase = Phase::PostCatch;
+        self.kmp_phase = 0.0;
+        self.kmp_rate = 1.0;
         let position = s.ee_pose.position;
         self.contact = Some(Contact {
             time: s.time,
@@ -577,8 +912,28 @@ impl Catcher {
         if method != Method::FpIc
             && let Some((kmp, hvs)) = &self.model
         {
-            if let Ok(k) = kmp.evaluate(s.time - contact.time) {
-                self.velocity = [k.velocity.x, k.velocity.y, k.velocity.z, 0.0, 0.0, 0.0];
+            if let (Ok(k), Ok(ahead)) = (
+                kmp.evaluate(self.kmp_phase),
+                kmp.evaluate(self.kmp_phase + KMP_ACCELERATION_STEP),
+            ) {
+                let (mut position, mut velocity, mut ahead_velocity) =
+                    (k.position, k.velocity, ahead.velocity);
+                if !self.config.kmp_lateral {
+                    position.x = contact.position.x;
+                    position.y = contact.position.y;
+                    velocity.x = 0.0;
+                    velocity.y = 0.0;
+                    ahead_velocity.x = 0.0;
+                    ahead_velocity.y = 0.0;
+                }
+                let acceleration = (ahead_velocity - velocity) / KMP_ACCELERATION_STEP;
+                let rate = self.post_catch_rate(s, &velocity, &acceleration, dt);
+                self.kmp_rate = rate;
+                self.kmp_phase += rate * dt;
+                self.desired.position = position;
+                let v = velocity * rate;
+                self.velocity = [v.x, v.y, v.z, 0.0, 0.0, 0.0];
+                self.twist_scale = rate;
             }
             if method == Method::VmVic {
                 let d = HumanVariableStiffness::relative_distance(
@@ -590,14 +945,6 @@ impl Catcher {
                     self.stiffness = k.stiffness;
                 }
             }
-        }
-        if method != Method::FpIc {
-            // The KMP's velocity integrated from the contact state: its own position while the
-            // joint-speed bound does not bite (the KMP's velocity is its position's derivative
-            // and it passes through the contact state), a slowed copy of it when it does.
-            self.limit_joint_speed(s);
-            let v = Vector3::new(self.velocity[0], self.velocity[1], self.velocity[2]);
-            self.desired.position += v * dt;
         }
         let speed = s.ee_twist().linear.norm();
         if speed < self.config.hold_speed {
@@ -611,20 +958,44 @@ impl Catcher {
         }
     }
 
-    /// Scales the desired twist so that its minimum-norm joint velocity J⁺ẋ_d stays within
-    /// [`CatcherConfig::joint_speed_fraction`] of each joint's limit. Near a singularity (JJᵀ
-    /// not positive definite) the twist is left as it is; the controller handles that case.
-    fn limit_joint_speed(&mut self, s: &RobotState) {
-        let v = Vector6::from_row_slice(&self.velocity);
+    /// The post-catch time-scaling rate for the KMP velocity `v` and acceleration `a` at the
+    /// current phase (module docs): joint-speed bound, recovery slew, keep-on-plate bound.
+    fn post_catch_rate(&self, s: &RobotState, v: &Vector3<f64>, a: &Vector3<f64>, dt: f64) -> f64 {
+        /// The phase always advances (a rate of zero would stop the catch for good).
+        const MIN_RATE: f64 = 0.05;
+        let twist = [v.x, v.y, v.z, 0.0, 0.0, 0.0];
+        let speed_bound = self.joint_speed_scale(s, &twist);
+        let r = self.kmp_rate;
+        let mut next = (r + self.config.rate_recovery * dt).min(1.0);
+        if dt > 0.0 {
+            // Desired vertical acceleration under the scaling: ṙ·v_z + r²·a_z ≥ −a_max.
+            let a_max = self.config.max_downward_acceleration;
+            let slack = a_max + r * r * a.z;
+            if v.z < -1e-6 {
+                next = next.min(r + dt * slack / -v.z);
+            } else if v.z > 1e-6 && slack > 0.0 {
+                next = next.max(r - dt * slack / v.z);
+            }
+            if a.z < 0.0 {
+                next = next.min(libm::sqrt(a_max / -a.z));
+            }
+        }
+        next.min(speed_bound).clamp(MIN_RATE, 1.0)
+    }
+
+    /// The largest factor (≤ 1) by which `twist` can be executed with its minimum-norm joint
+    /// velocity J⁺ẋ within [`CatcherConfig::joint_speed_fraction`] of each joint's limit. Near a
+    /// singularity (JJᵀ not positive definite) 1: the controller handles that case.
+    fn joint_speed_scale(&self, s: &RobotState, twist: &[f64; 6]) -> f64 {
+        let v = Vector6::from_row_slice(twist);
         let j = &s.jacobian;
         let Some(c) = Cholesky::new(j * j.transpose()) else {
-            return;
+            return 1.0;
         };
         let dq = j.transpose() * c.solve(&v);
         let limits = &self.config.controller.limits.joint.dq_max;
         let fraction = self.config.joint_speed_fraction;
-        let scale = dq
-            .iter()
+        dq.iter()
             .zip(limits)
             .map(|(d, m)| {
                 let need = libm::fabs(*d);
@@ -634,7 +1005,12 @@ impl Catcher {
                     1.0
                 }
             })
-            .fold(1.0_f64, f64::min);
+            .fold(1.0_f64, f64::min)
+    }
+
+    /// Scales the desired twist down to the joint-speed bound ([`Self::joint_speed_scale`]).
+    fn limit_joint_speed(&mut self, s: &RobotState) {
+        let scale = self.joint_speed_scale(s, &self.velocity);
         if scale < 1.0 {
             for x in &mut self.velocity {
                 *x *= scale;
@@ -662,6 +1038,10 @@ impl Catcher {
             },
             posture: self.posture,
         };
-        (target, Gains::new(k))
+        let mut gains = Gains::new(k);
+        if self.phase != Phase::Fault {
+            gains.rotational = Matrix3::identity() * self.config.rotational_stiffness;
+        }
+        (target, gains)
     }
 }

@@ -68,8 +68,12 @@ struct Catch {
     phase: Phase,
     /// The last non-nominal status, if any.
     fault: Option<Status>,
-    /// The ball lies on the plate, nearly still, at the end.
+    /// The ball is on the plate at the end (in contact, the run not ended).
     ball_on_plate: bool,
+    /// Ball centre minus plate centre, horizontally, at the end, m.
+    ball_offset: f64,
+    /// Ball speed relative to the plate at the end, m/s (rolling).
+    ball_rolling_speed: f64,
     /// Largest |F| read by the wrist sensor, N.
     sensor_force_max: f64,
     /// Largest true ball–plate contact force, N.
@@ -99,6 +103,8 @@ fn run_catch(method: Method, ticks: usize) -> Catch {
         phase: Phase::Idle,
         fault: None,
         ball_on_plate: false,
+        ball_offset: f64::NAN,
+        ball_rolling_speed: f64::NAN,
         sensor_force_max: 0.0,
         contact_force_max: 0.0,
         relative_velocity_at_impact: None,
@@ -144,20 +150,24 @@ fn run_catch(method: Method, ticks: usize) -> Catch {
     }
     r.status = obs.status;
     r.phase = c.phase();
-    r.ball_on_plate = obs.status == RunStatus::Running
-        && obs.truth.in_contact
-        && (obs.truth.ball.velocity - obs.truth.ee_twist.linear).norm() < 0.05;
+    r.ball_on_plate = obs.status == RunStatus::Running && obs.truth.in_contact;
+    let offset = obs.truth.ball.position - obs.truth.ee_pose.position;
+    r.ball_offset = offset.xy().norm();
+    r.ball_rolling_speed = (obs.truth.ball.velocity - obs.truth.ee_twist.linear).norm();
     r
 }
 
 fn report(method: Method, r: &Catch) {
     println!(
-        "{method:?}: outcome {:?}, phase {:?}, ball on plate {}, F_max sensor {:.1} N, \
+        "{method:?}: outcome {:?}, phase {:?}, ball on plate {} ({:.3} m off-centre, rolling at \
+         {:.3} m/s), F_max sensor {:.1} N, \
          F_max contact (truth) {:.1} N, relative velocity at impact {:?} m/s (predicted {:?}), \
          contact declared at tick {:?}, hold at {:?}, smallest PreCatch twist scale {:.3}",
         r.status,
         r.phase,
         r.ball_on_plate,
+        r.ball_offset,
+        r.ball_rolling_speed,
         r.sensor_force_max,
         r.contact_force_max,
         r.relative_velocity_at_impact,
@@ -186,10 +196,9 @@ fn fp_ic_catches_the_27_cm_drop() {
 
 /// The velocity-matching methods on this fixture: at its catch pose, moving the plate down at
 /// 1 m/s needs 2.84 rad/s on joint 3 (limit 2.175), so the catcher scales the plan down to its
-/// joint-speed bound and matches only part of the ball's 2.3 m/s. Either the catch completes,
-/// or the ball is lost to the floor after contact — the run then must not have been stopped and
-/// the catcher must have reported the joint-speed scaling; why the ball leaves the plate is not
-/// yet analysed. In both cases the match must have reduced the impact speed below FP-IC's.
+/// joint-speed bound and matches only part of the ball's 2.3 m/s. The match must still reduce
+/// the impact speed below FP-IC's, and the catch must complete: Hold reached, the ball on the
+/// plate 2 s after release, no safety stop.
 fn check_velocity_matching(method: Method) {
     let fp = run_catch(Method::FpIc, 2000);
     let r = run_catch(method, 2000);
@@ -197,27 +206,18 @@ fn check_velocity_matching(method: Method) {
     let v = r.relative_velocity_at_impact.unwrap();
     let v_fp = fp.relative_velocity_at_impact.unwrap();
     assert!(v < v_fp - 0.1, "no velocity matching: {v} vs FP-IC {v_fp}");
-    if r.ball_on_plate {
-        assert_eq!(r.phase, Phase::Hold, "{r:?}");
-    } else {
-        println!(
-            "{method:?} does not complete the catch on this fixture: the ball left the plate \
-             after contact; the joint-speed bound had scaled its plan to {:.0} %, relative \
-             velocity at impact {v:.2} m/s",
-            100.0 * r.pre_catch_twist_scale
-        );
-        assert_eq!(r.status, RunStatus::BallOnFloor, "{r:?}");
-        assert!(r.pre_catch_twist_scale < 1.0, "{r:?}");
-    }
+    assert!(r.pre_catch_twist_scale < 1.0, "{r:?}");
+    assert!(r.ball_on_plate, "{r:?}");
+    assert_eq!(r.phase, Phase::Hold, "{r:?}");
 }
 
 #[test]
-fn vm_ic_catches_the_27_cm_drop_or_reports_why_not() {
+fn vm_ic_catches_the_27_cm_drop() {
     check_velocity_matching(Method::VmIc);
 }
 
 #[test]
-fn vm_vic_catches_the_27_cm_drop_or_reports_why_not() {
+fn vm_vic_catches_the_27_cm_drop() {
     check_velocity_matching(Method::VmVic);
 }
 
