@@ -1,7 +1,11 @@
 //! softcatch-host: the std side of softcatch. The `softcatch` binary is a thin CLI over it.
 //!
 //! - [`learn`]: the offline learning chain from human demonstrations to a model file.
+//! - [`config`]: the controller configuration file (TOML).
+//! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod config;
 pub mod learn;
+pub mod sim;

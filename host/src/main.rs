@@ -9,10 +9,12 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
+use softcatch_core::catcher::{CatcherConfig, Method};
 use softcatch_core::limits::{RobotLimits, RobotModel};
 use softcatch_host::learn::demos::recording_csv;
 use softcatch_host::learn::motive::{AxisMap, MarkerNames, merge, read_emg, read_motive};
 use softcatch_host::learn::{LearnSettings, learn_with_data, plot};
+use softcatch_host::sim::{Scenario, load_model, method_name, simulate};
 
 /// Impact-friendly catching of falling objects with a Franka Panda or FR3: velocity-matching
 /// pre-catch planning, learned post-catch trajectories and variable impedance control.
@@ -25,6 +27,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Simulate one catch on the built-in fixture (simulated Panda, plate, F/T sensor, ball):
+    /// print the paper's metrics, write a per-tick CSV log and figures.
+    Sim(SimArgs),
     /// Print the joint and Cartesian limits the robot enforces, with their source.
     Limits {
         /// Which arm.
@@ -71,6 +76,122 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+#[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
+struct SimArgs {
+    /// Drop height: the ball's lowest point above the plate, m.
+    #[arg(long, default_value_t = Scenario::default().height)]
+    height: f64,
+    /// Catching method.
+    #[arg(long, value_enum, default_value_t = MethodArg::VmVic)]
+    method: MethodArg,
+    /// Ball mass, kg.
+    #[arg(long, default_value_t = Scenario::default().ball_mass)]
+    ball_mass: f64,
+    /// Ball radius, m.
+    #[arg(long, default_value_t = Scenario::default().ball_radius)]
+    ball_radius: f64,
+    /// Ball–plate coefficient of restitution.
+    #[arg(long, default_value_t = Scenario::default().restitution)]
+    restitution: f64,
+    /// Ball–plate Hunt–Crossley contact stiffness, N/m^1.5.
+    #[arg(long, default_value_t = Scenario::default().contact_stiffness)]
+    contact_stiffness: f64,
+    /// Release point relative to the plate centre along x, m.
+    #[arg(long, default_value_t = 0.0)]
+    offset_x: f64,
+    /// Release point relative to the plate centre along y, m.
+    #[arg(long, default_value_t = 0.0)]
+    offset_y: f64,
+    /// F/T sensor force noise, standard deviation per axis, N.
+    #[arg(long, default_value_t = Scenario::default().noise)]
+    noise: f64,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Simulated time, s.
+    #[arg(long, default_value_t = Scenario::default().duration)]
+    duration: f64,
+    /// Controller configuration (TOML; every key optional, see the softcatch_host::config docs).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Post-catch model file (default: the shipped model learned from fixtures/demos).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Folder for the CSV log and the figures.
+    #[arg(long, default_value = "target/softcatch-sim")]
+    out: PathBuf,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Skip the figures (the CSV log is still written).
+    #[arg(long)]
+    no_plots: bool,
+}
+
+/// Catching method on the command line.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum MethodArg {
+    /// Fixed position, constant impedance (the paper's baseline).
+    FpIc,
+    /// Velocity matching, KMP, constant impedance.
+    VmIc,
+    /// Velocity matching, KMP, human variable stiffness.
+    VmVic,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::FpIc => Method::FpIc,
+            MethodArg::VmIc => Method::VmIc,
+            MethodArg::VmVic => Method::VmVic,
+        }
+    }
+}
+
+fn run_sim(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
+    let scenario = Scenario {
+        method: a.method.into(),
+        height: a.height,
+        ball_mass: a.ball_mass,
+        ball_radius: a.ball_radius,
+        restitution: a.restitution,
+        contact_stiffness: a.contact_stiffness,
+        offset_x: a.offset_x,
+        offset_y: a.offset_y,
+        noise: a.noise,
+        seed: a.seed,
+        duration: a.duration,
+    };
+    scenario.validate()?;
+    let config = match &a.config {
+        Some(path) => softcatch_host::config::load(path, CatcherConfig::default())?,
+        None => CatcherConfig::default(),
+    };
+    let model = load_model(a.model.as_deref())?;
+    let run = simulate(&scenario, &config, Some(model))?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    let csv = a
+        .out
+        .join(format!("{}_log.csv", method_name(scenario.method)));
+    run.write_csv(&csv)?;
+    let mut files = vec![csv];
+    if !a.no_plots {
+        files.extend(run.write_plots(&a.out)?);
+    }
+    if a.json {
+        println!("{}", run.to_json());
+    } else {
+        print!("{}", run.table());
+        for f in &files {
+            println!("  wrote {}", f.display());
+        }
+    }
+    Ok(())
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -197,6 +318,12 @@ fn run_import(
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Sim(args) => {
+            if let Err(e) = run_sim(&args) {
+                eprintln!("softcatch sim: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
         Command::Limits { robot } => print_limits(RobotLimits::for_model(robot.into())),
         Command::Learn {
             demos,

@@ -37,35 +37,35 @@ fn perr(e: impl std::fmt::Debug) -> PlotError {
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 const GREY: RGBColor = RGBColor(170, 170, 170);
-const BLUE: RGBColor = RGBColor(31, 119, 180);
-const ORANGE: RGBColor = RGBColor(230, 120, 20);
-const GREEN: RGBColor = RGBColor(40, 150, 60);
+pub(crate) const BLUE: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const ORANGE: RGBColor = RGBColor(230, 120, 20);
+pub(crate) const GREEN: RGBColor = RGBColor(40, 150, 60);
 const TEXT: RGBColor = RGBColor(20, 20, 20);
 const SCALE: i32 = 2;
 
 /// One line of a panel.
-struct Line {
-    points: Vec<(f64, f64)>,
-    color: RGBColor,
-    width: u32,
-    label: Option<String>,
+pub(crate) struct Line {
+    pub(crate) points: Vec<(f64, f64)>,
+    pub(crate) color: RGBColor,
+    pub(crate) width: u32,
+    pub(crate) label: Option<String>,
 }
 
 /// A shaded band between two curves sampled at the same abscissae.
-struct Band {
-    lower: Vec<(f64, f64)>,
-    upper: Vec<(f64, f64)>,
-    color: RGBColor,
-    label: String,
+pub(crate) struct Band {
+    pub(crate) lower: Vec<(f64, f64)>,
+    pub(crate) upper: Vec<(f64, f64)>,
+    pub(crate) color: RGBColor,
+    pub(crate) label: String,
 }
 
-struct Panel {
-    title: String,
-    x_label: &'static str,
-    y_label: &'static str,
-    bands: Vec<Band>,
-    lines: Vec<Line>,
-    markers: Vec<(f64, f64)>,
+pub(crate) struct Panel {
+    pub(crate) title: String,
+    pub(crate) x_label: &'static str,
+    pub(crate) y_label: &'static str,
+    pub(crate) bands: Vec<Band>,
+    pub(crate) lines: Vec<Line>,
+    pub(crate) markers: Vec<(f64, f64)>,
 }
 
 fn text(root: &Area<'_>, s: &str, at: (i32, i32), color: &RGBColor) -> Result<(), PlotError> {
@@ -225,7 +225,7 @@ fn draw_panel(root: &Area<'_>, area: &Area<'_>, panel: &Panel) -> Result<(), Plo
     Ok(())
 }
 
-fn figure(path: &Path, panels: &[Panel]) -> Result<(), PlotError> {
+pub(crate) fn figure(path: &Path, panels: &[Panel]) -> Result<(), PlotError> {
     let height = 420 * panels.len() as u32;
     let root = BitMapBackend::new(path, (1000, height)).into_drawing_area();
     root.fill(&WHITE).map_err(perr)?;

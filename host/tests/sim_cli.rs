@@ -1,0 +1,200 @@
+//! `softcatch sim` end to end: each method on the default scenario prints one JSON object with
+//! every documented field and values that obey the physics' invariants; bad flags, config and
+//! model files are refused with a message that names them.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn softcatch(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_softcatch"))
+        .args(args)
+        .output()
+        .expect("the softcatch binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("softcatch-sim-test-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+const FIELDS: [&str; 15] = [
+    "method",
+    "height_m",
+    "safety_stop",
+    "safety_reason",
+    "ball_on_plate",
+    "loi_ns",
+    "dri",
+    "bti_ms",
+    "energy_j",
+    "fmax_n",
+    "impact_rel_velocity_mps",
+    "peak_norm_torque",
+    "settle_time_s",
+    "wall_time_s",
+    "final_phase",
+];
+
+#[test]
+fn each_method_prints_valid_json_with_every_field() {
+    let out = scratch("json");
+    for method in ["fp-ic", "vm-ic", "vm-vic"] {
+        let o = softcatch(&[
+            "sim",
+            "--method",
+            method,
+            "--json",
+            "--no-plots",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "{method}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_str(stdout.trim())
+            .unwrap_or_else(|e| panic!("{method}: not one JSON object ({e}): {stdout}"));
+        println!("{v}");
+        for f in FIELDS {
+            assert!(v.get(f).is_some(), "{method}: field {f} missing: {v}");
+        }
+        assert_eq!(v["method"], method);
+        assert_eq!(v["height_m"], 0.27);
+        let weight = 0.5 * 9.81;
+        let fmax = v["fmax_n"].as_f64().unwrap();
+        assert!(
+            fmax >= weight,
+            "{method}: F_max {fmax} below the ball's weight"
+        );
+        let bti = v["bti_ms"].as_f64().unwrap();
+        assert!(bti >= 0.0, "{method}: BTI {bti}");
+        assert!(v["energy_j"].as_f64().unwrap().is_finite(), "{method}");
+        let torques = v["peak_norm_torque"].as_array().unwrap();
+        assert_eq!(torques.len(), 7);
+        for t in torques {
+            let t = t.as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&t), "{method}: normalised torque {t}");
+        }
+        // The default scenario is caught by every method on this fixture (checked in detail by
+        // tests/tests/catcher_closed_loop.rs): no safety stop, the ball on the plate.
+        assert_eq!(v["safety_stop"], false, "{method}: {v}");
+        assert!(v["safety_reason"].is_null(), "{method}: {v}");
+        assert_eq!(v["ball_on_plate"], true, "{method}: {v}");
+        let rel = v["impact_rel_velocity_mps"].as_f64().unwrap();
+        assert!(rel > 0.0 && rel < 2.5, "{method}: closing speed {rel}");
+        let csv = std::fs::read_to_string(out.join(format!("{method}_log.csv"))).unwrap();
+        let mut lines = csv.lines();
+        let header = lines.next().unwrap();
+        assert!(header.starts_with("time,phase,ee_x"), "{header}");
+        let columns = header.split(',').count();
+        let rows: Vec<_> = lines.collect();
+        assert_eq!(rows.len(), 2000, "{method}: one row per 1 ms tick over 2 s");
+        assert!(rows.iter().all(|r| r.split(',').count() == columns));
+    }
+}
+
+#[test]
+fn the_table_and_figures_are_written() {
+    let out = scratch("plots");
+    let o = softcatch(&["sim", "--duration", "1", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for row in ["F_max", "LOI", "DRI", "BTI", "safety stop", "wall time"] {
+        assert!(text.contains(row), "{row} missing from\n{text}");
+    }
+    for f in [
+        "vm-vic_force_stiffness.png",
+        "vm-vic_velocity_position.png",
+        "vm-vic_joint_torques.png",
+    ] {
+        let bytes = std::fs::read(out.join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+}
+
+fn refused(args: &[&str], names: &[&str]) {
+    let o = softcatch(args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    println!("{args:?} -> {stderr}");
+    assert!(!o.status.success(), "{args:?} was accepted");
+    for n in names {
+        assert!(stderr.contains(n), "{args:?}: `{n}` not named in: {stderr}");
+    }
+}
+
+#[test]
+fn bad_flag_values_are_refused_by_name() {
+    refused(&["sim", "--height", "-1"], &["height"]);
+    refused(&["sim", "--height", "tall"], &["--height"]);
+    refused(&["sim", "--restitution", "1.5"], &["restitution"]);
+    refused(&["sim", "--ball-mass", "NaN"], &["ball-mass"]);
+    refused(&["sim", "--method", "juggle"], &["--method"]);
+}
+
+#[test]
+fn bad_config_and_model_files_are_refused_by_name() {
+    let dir = scratch("files");
+    let missing = dir.join("absent.toml");
+    refused(
+        &["sim", "--config", missing.to_str().unwrap()],
+        &["absent.toml"],
+    );
+    let typo = dir.join("typo.toml");
+    std::fs::write(&typo, "[catcher]\npre_catch_stifness = 750.0\n").unwrap();
+    refused(
+        &["sim", "--config", typo.to_str().unwrap()],
+        &["typo.toml", "pre_catch_stifness"],
+    );
+    let range = dir.join("range.toml");
+    std::fs::write(&range, "[catcher]\njoint_speed_fraction = 3.0\n").unwrap();
+    refused(
+        &["sim", "--config", range.to_str().unwrap()],
+        &["range.toml", "joint_speed_fraction"],
+    );
+    let model = dir.join("model.json");
+    std::fs::write(&model, "{ \"format\": ").unwrap();
+    refused(
+        &["sim", "--model", model.to_str().unwrap()],
+        &["model.json"],
+    );
+}
+
+#[test]
+fn a_valid_config_changes_the_run() {
+    let dir = scratch("config");
+    let soft = dir.join("soft.toml");
+    std::fs::write(
+        &soft,
+        "[catcher]\npre_catch_stiffness = 300.0\n[controller]\ndamping = \"element-wise\"\n",
+    )
+    .unwrap();
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "sim",
+            "--method",
+            "fp-ic",
+            "--json",
+            "--no-plots",
+            "--duration",
+            "1",
+        ];
+        let out = dir.join("out");
+        let out = out.to_str().unwrap().to_owned();
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", &out]);
+        let o = softcatch(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let base = run(&[]);
+    let softer = run(&["--config", soft.to_str().unwrap()]);
+    println!(
+        "F_max default {} / softer {}",
+        base["fmax_n"], softer["fmax_n"]
+    );
+    assert_ne!(base["fmax_n"], softer["fmax_n"]);
+}
