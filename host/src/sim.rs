@@ -235,15 +235,15 @@ impl Scenario {
 
     /// `config` with what the controller is told about this scenario's object and plate.
     pub fn catcher_config(&self, config: &CatcherConfig, plant: &PlantConfig) -> CatcherConfig {
-        let tool = plant.tool;
         let mut c = *config;
         c.method = self.method;
         c.object.object_mass = self.ball_mass;
         c.object.restitution = self.restitution;
         c.planner.object_radius = self.ball_radius;
+        let plate = plant.tool.contact_config();
         c.contact = ContactConfig {
-            plate_mass: tool.plate_mass,
-            plate_com: tool.plate().com - tool.ee_in_flange().translation.vector,
+            plate_mass: plate.plate_mass,
+            plate_com: plate.plate_com,
             ..config.contact
         };
         c

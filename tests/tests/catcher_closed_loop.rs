@@ -5,8 +5,6 @@
 //! The object information is the fixture's ground-truth ball state each tick (a perfect
 //! tracker), fed as a fresh ballistic estimate until the catcher leaves PreCatch.
 
-use std::path::PathBuf;
-
 use softcatch_core::catcher::{
     Catcher, CatcherConfig, CatcherError, FaultReason, Method, ObjectObservation, Phase, Status,
     TickInput, TickOutput,
@@ -16,23 +14,15 @@ use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::{InputError, Vector7};
 use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
-use softcatch_host::learn::model::ModelFile;
 use softcatch_tests::alloc::count_allocations;
 
 fn model() -> (Kmp, HumanVariableStiffness) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures/models/post_catch.json");
-    let (_, m) = ModelFile::load(&path).unwrap();
-    (*m.kmp, *m.stiffness)
+    softcatch_host::sim::load_model(None).expect("the shipped post-catch model loads")
 }
 
 /// The fixture's plate as the contact detector's configuration.
 fn contact_for(plant: &PlantConfig) -> ContactConfig {
-    let tool = plant.tool;
-    ContactConfig {
-        plate_mass: tool.plate_mass,
-        plate_com: tool.plate().com - tool.ee_in_flange().translation.vector,
-        ..ContactConfig::default()
-    }
+    plant.tool.contact_config()
 }
 
 fn catcher(method: Method, plant: &PlantConfig) -> Box<Catcher> {

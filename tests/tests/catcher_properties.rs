@@ -22,7 +22,6 @@
 //! A failure names the episode's seed, method, kind and tick and prints the input.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::PathBuf;
 use std::time::Instant;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -40,7 +39,6 @@ use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::{Pose, RobotState, Vector7, Wrench};
 use softcatch_fixtures::panda::ArmModel;
 use softcatch_fixtures::{CATCH_POSE, Observation, Plant, PlantConfig, RunStatus};
-use softcatch_host::learn::model::ModelFile;
 use softcatch_tests::alloc::count_allocations;
 use softcatch_tests::random;
 
@@ -63,19 +61,12 @@ const PHASES: [Phase; 5] = [
 ];
 
 fn model() -> (Kmp, HumanVariableStiffness) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures/models/post_catch.json");
-    let (_, m) = ModelFile::load(&path).unwrap();
-    (*m.kmp, *m.stiffness)
+    softcatch_host::sim::load_model(None).expect("the shipped post-catch model loads")
 }
 
 /// The fixture's plate as the contact detector's configuration.
 fn contact_for(plant: &PlantConfig) -> ContactConfig {
-    let tool = plant.tool;
-    ContactConfig {
-        plate_mass: tool.plate_mass,
-        plate_com: tool.plate().com - tool.ee_in_flange().translation.vector,
-        ..ContactConfig::default()
-    }
+    plant.tool.contact_config()
 }
 
 /// What every episode shares: the robot's model, the learned model and the catcher settings.

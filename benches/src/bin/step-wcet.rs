@@ -19,7 +19,6 @@
 //! `taskset -c 0 cargo run --release -p softcatch-benches --bin step-wcet [--json]`.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -31,7 +30,6 @@ use softcatch_core::contact::ContactConfig;
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
-use softcatch_host::learn::model::ModelFile;
 
 /// Timed calls per method, at least.
 const MIN_TICKS: usize = 100_000;
@@ -57,19 +55,12 @@ const PHASES: [(Phase, &str); 5] = [
 ];
 
 fn model() -> (Kmp, HumanVariableStiffness) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../fixtures/models/post_catch.json");
-    let (_, m) = ModelFile::load(&path).expect("the committed post-catch model loads");
-    (*m.kmp, *m.stiffness)
+    softcatch_host::sim::load_model(None).expect("the shipped post-catch model loads")
 }
 
 /// The fixture's plate as the contact detector's configuration.
 fn contact_for(plant: &PlantConfig) -> ContactConfig {
-    let tool = plant.tool;
-    ContactConfig {
-        plate_mass: tool.plate_mass,
-        plate_com: tool.plate().com - tool.ee_in_flange().translation.vector,
-        ..ContactConfig::default()
-    }
+    plant.tool.contact_config()
 }
 
 /// The tick input from an observation; the ball's true state as object information while the
