@@ -78,6 +78,8 @@ struct Catch {
     hold_at: Option<usize>,
     /// Allocation events inside `step`.
     allocations: u64,
+    /// Largest distance between the desired and the measured EE position in PreCatch, m.
+    pre_catch_tracking_error: f64,
     /// Smallest twist scale the catcher reported in PreCatch (1 = never slowed by the
     /// joint-speed bound).
     pre_catch_twist_scale: f64,
@@ -103,6 +105,7 @@ fn run_catch(method: Method, ticks: usize) -> Catch {
         hold_at: None,
         allocations: 0,
         pre_catch_twist_scale: 1.0,
+        pre_catch_tracking_error: 0.0,
     };
     let mut obs = *plant.observation();
     for tick in 0..ticks {
@@ -118,6 +121,8 @@ fn run_catch(method: Method, ticks: usize) -> Catch {
         }
         if out.phase == Phase::PreCatch {
             r.pre_catch_twist_scale = r.pre_catch_twist_scale.min(out.twist_scale);
+            let e = (out.desired_pose.position - obs.robot.ee_pose.position).norm();
+            r.pre_catch_tracking_error = r.pre_catch_tracking_error.max(e);
         }
         assert!(out.damping.iter().all(|d| d.is_finite()), "tick {tick}");
         if out.phase == Phase::PostCatch && r.post_catch_at.is_none() {
@@ -152,7 +157,8 @@ fn report(method: Method, r: &Catch) {
         "{method:?}: outcome {:?}, phase {:?}, ball on plate {} ({:.3} m off-centre, rolling at \
          {:.3} m/s), F_max sensor {:.1} N, \
          F_max contact (truth) {:.1} N, relative velocity at impact {:?} m/s (predicted {:?}), \
-         contact declared at tick {:?}, hold at {:?}, smallest PreCatch twist scale {:.3}",
+         contact declared at tick {:?}, hold at {:?}, smallest PreCatch twist scale {:.3}, \
+         PreCatch tracking error ≤ {:.1} mm",
         r.status,
         r.phase,
         r.ball_on_plate,
@@ -164,7 +170,8 @@ fn report(method: Method, r: &Catch) {
         r.predicted_relative_velocity,
         r.post_catch_at,
         r.hold_at,
-        r.pre_catch_twist_scale
+        r.pre_catch_twist_scale,
+        r.pre_catch_tracking_error * 1e3
     );
     assert_eq!(r.allocations, 0, "Catcher::step allocated: {r:?}");
     assert_eq!(r.fault, None, "{r:?}");
@@ -197,6 +204,10 @@ fn check_velocity_matching(method: Method) {
     let v_fp = fp.relative_velocity_at_impact.unwrap();
     assert!(v < v_fp - 0.1, "no velocity matching: {v} vs FP-IC {v_fp}");
     assert!(r.pre_catch_twist_scale < 1.0, "{r:?}");
+    // The plan is tracked by the 750 N/m impedance: the arm lags its target while the plan
+    // accelerates (14.9 mm at most on this fixture). The bound leaves margin for the lag,
+    // not for a wrong plan: an untracked plan drifts by the full ≈ 10 cm the plate travels.
+    assert!(r.pre_catch_tracking_error < 0.03, "{r:?}");
     assert!(r.ball_on_plate, "{r:?}");
     assert_eq!(r.phase, Phase::Hold, "{r:?}");
 }
