@@ -14,6 +14,14 @@
 //! - `VmVic`: as `VmIc`, but after contact the stiffness comes from the learned HVS against the
 //!   displacement since contact (clamped by the HVS to its per-axis maximum, 750 N/m).
 //!
+//! Joint-speed bound: every desired twist is scaled so that its minimum-norm joint velocity
+//! J⁺ẋ_d stays within [`CatcherConfig::joint_speed_fraction`] of the joint limits; before
+//! contact the bound also keeps free, on each joint the impact will speed up, the impact
+//! forecast's joint-velocity jump Δq̇ ([`ImpactForecast::joint_velocity_change`]). Measured on
+//! the fixture: without that reserve the 37 cm VM catches tripped joint 3's velocity limit
+//! (2.187 > 2.175 rad/s) 10 ms after impact; with it they complete, at the cost of a slower
+//! match at 27 cm (closing speed 2.18 instead of 2.05 m/s).
+//!
 //! Planning: the planner runs with its own step Δt (default 4 ms) and is re-solved every
 //! Δt / T ticks (T the control period, 1 ms); between solves the first planned velocity is held
 //! and the desired pose is integrated from it, starting at the pose measured on entering
@@ -75,6 +83,10 @@ pub const PLANNER_CAPACITY: usize = 128;
 
 /// Standard gravity, m/s².
 const STANDARD_GRAVITY: f64 = 9.806_65;
+
+/// Smallest share of the joint-speed bound left to the plan when the impact's joint-velocity
+/// jump is reserved (a reserve larger than the bound must not stop the plate altogether).
+const MIN_JOINT_SPEED_SHARE: f64 = 0.2;
 
 /// Step of the finite difference that gives the KMP's acceleration, s.
 const KMP_ACCELERATION_STEP: f64 = 2e-3;
@@ -416,6 +428,8 @@ pub struct ImpactForecast {
     pub peak_force: f64,
     /// Peak joint torques of the impact alone, |τ_i|, Nm.
     pub peak_torque: Vector7,
+    /// Joint-velocity jump of the impact Δq̇, rad/s (the impact model's −M⁻¹Jᵀη·impulse).
+    pub joint_velocity_change: Vector7,
     /// Largest |τ_i| / τ_max,i over the joints.
     pub worst_ratio: f64,
     /// The joint (0-based) of `worst_ratio`.
@@ -863,6 +877,7 @@ impl Catcher {
             impulse: impact.impulse,
             peak_force,
             peak_torque,
+            joint_velocity_change: impact.joint_velocity_change,
             worst_ratio,
             worst_joint,
             exceeds_torque_limit: worst_ratio > 1.0,
@@ -987,6 +1002,13 @@ impl Catcher {
     /// velocity J⁺ẋ within [`CatcherConfig::joint_speed_fraction`] of each joint's limit. Near a
     /// singularity (JJᵀ not positive definite) 1: the controller handles that case.
     fn joint_speed_scale(&self, s: &RobotState, twist: &[f64; 6]) -> f64 {
+        self.joint_speed_scale_with(s, twist, &Vector7::zeros())
+    }
+
+    /// [`Self::joint_speed_scale`] such that a joint-velocity jump `jump` (rad/s) added to the
+    /// scaled motion stays within the bound too: a joint the jump speeds up keeps |jump_i| free
+    /// (down to [`MIN_JOINT_SPEED_SHARE`] of the bound); one it slows down keeps the bound.
+    fn joint_speed_scale_with(&self, s: &RobotState, twist: &[f64; 6], jump: &Vector7) -> f64 {
         let v = Vector6::from_row_slice(twist);
         let j = &s.jacobian;
         let Some(c) = Cholesky::new(j * j.transpose()) else {
@@ -997,20 +1019,26 @@ impl Catcher {
         let fraction = self.config.joint_speed_fraction;
         dq.iter()
             .zip(limits)
-            .map(|(d, m)| {
+            .zip(jump.iter())
+            .map(|((d, m), j)| {
+                let reserve = if d * j > 0.0 { libm::fabs(*j) } else { 0.0 };
+                let bound = (fraction * m - reserve).max(MIN_JOINT_SPEED_SHARE * fraction * m);
                 let need = libm::fabs(*d);
-                if need > fraction * m {
-                    fraction * m / need
-                } else {
-                    1.0
-                }
+                if need > bound { bound / need } else { 1.0 }
             })
             .fold(1.0_f64, f64::min)
     }
 
     /// Scales the desired twist down to the joint-speed bound ([`Self::joint_speed_scale`]).
+    /// Before contact the bound keeps the forecast impact's joint-velocity jump free
+    /// ([`ImpactForecast::joint_velocity_change`]): the plate must still be within the joint
+    /// limits after the impact has pushed it.
     fn limit_joint_speed(&mut self, s: &RobotState) {
-        let scale = self.joint_speed_scale(s, &self.velocity);
+        let jump = match (self.phase, self.impact) {
+            (Phase::PreCatch, Some(i)) => i.joint_velocity_change,
+            _ => Vector7::zeros(),
+        };
+        let scale = self.joint_speed_scale_with(s, &self.velocity, &jump);
         if scale < 1.0 {
             for x in &mut self.velocity {
                 *x *= scale;
