@@ -3,9 +3,11 @@
 //! - [`learn`]: the offline learning chain from human demonstrations to a model file.
 //! - [`config`]: the controller configuration file (TOML).
 //! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
+//! - [`experiment`]: the paper's study and parameter sweeps over simulated catches.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
 pub mod config;
+pub mod experiment;
 pub mod learn;
 pub mod sim;

@@ -11,6 +11,7 @@ use std::time::Instant;
 use clap::{Parser, Subcommand, ValueEnum};
 use softcatch_core::catcher::{CatcherConfig, Method};
 use softcatch_core::limits::{RobotLimits, RobotModel};
+use softcatch_host::experiment;
 use softcatch_host::learn::demos::recording_csv;
 use softcatch_host::learn::motive::{AxisMap, MarkerNames, merge, read_emg, read_motive};
 use softcatch_host::learn::{LearnSettings, learn_with_data, plot};
@@ -30,6 +31,30 @@ enum Command {
     /// Simulate one catch on the built-in fixture (simulated Panda, plate, F/T sensor, ball):
     /// print the paper's metrics, write a per-tick CSV log and figures.
     Sim(SimArgs),
+    /// The paper's study on the fixture: FP-IC, VM-IC and VM-VIC at 27 cm and VM-VIC at 37 cm
+    /// (VM trials averaged over 3 seeds), our numbers beside the paper's Table I, which of its
+    /// findings hold here, and every run's log and figures.
+    Experiment {
+        /// Folder for report.md and the runs' logs and figures.
+        #[arg(long, default_value = "target/softcatch-experiment")]
+        out: PathBuf,
+        /// Print one JSON object instead of the report.
+        #[arg(long)]
+        json: bool,
+        /// Controller configuration (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Post-catch model file (default: the shipped model).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Skip the figures.
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Sweep simulated catches over ranges (comma-separated lists) of method, height, release
+    /// offset, ball mass and contact parameters, with seeds; a CSV of every run and a summary
+    /// per method.
+    Sweep(SweepArgs),
     /// Print the joint and Cartesian limits the robot enforces, with their source.
     Limits {
         /// Which arm.
@@ -131,6 +156,141 @@ struct SimArgs {
     no_plots: bool,
 }
 
+#[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
+struct SweepArgs {
+    /// Methods.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "fp-ic,vm-ic,vm-vic"
+    )]
+    methods: Vec<MethodArg>,
+    /// Drop heights, m.
+    #[arg(long, value_delimiter = ',', default_value = "0.17,0.27,0.37")]
+    heights: Vec<f64>,
+    /// Release offsets along x, m.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    offsets_x: Vec<f64>,
+    /// Release offsets along y, m.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    offsets_y: Vec<f64>,
+    /// Ball masses, kg.
+    #[arg(long, value_delimiter = ',', default_values_t = [Scenario::default().ball_mass])]
+    ball_masses: Vec<f64>,
+    /// Contact stiffnesses, N/m^1.5.
+    #[arg(long, value_delimiter = ',', default_values_t = [Scenario::default().contact_stiffness])]
+    contact_stiffness: Vec<f64>,
+    /// Restitution coefficients.
+    #[arg(long, value_delimiter = ',', default_values_t = [Scenario::default().restitution])]
+    restitution: Vec<f64>,
+    /// Seeds per combination (trials: seeded sensor noise and release jitter).
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// Simulated time per run, s.
+    #[arg(long, default_value_t = Scenario::default().duration)]
+    duration: f64,
+    /// Controller configuration (TOML).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Post-catch model file (default: the shipped model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Folder for sweep.csv and summary.md.
+    #[arg(long, default_value = "target/softcatch-sweep")]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn catcher_config(path: Option<&Path>) -> Result<CatcherConfig, Box<dyn std::error::Error>> {
+    Ok(match path {
+        Some(path) => softcatch_host::config::load(path, CatcherConfig::default())?,
+        None => CatcherConfig::default(),
+    })
+}
+
+fn run_experiment(
+    out: &Path,
+    json: bool,
+    config: Option<&Path>,
+    model: Option<&Path>,
+    plots: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let config = catcher_config(config)?;
+    let model = load_model(model)?;
+    let study = experiment::run_study(&config, model)?;
+    let report = study.write(out, plots)?;
+    if json {
+        println!("{}", study.to_json());
+    } else {
+        print!("{}", study.markdown());
+        println!(
+            "\nwrote {} and the runs' logs{}",
+            report.display(),
+            if plots { " and figures" } else { "" }
+        );
+    }
+    Ok(())
+}
+
+fn run_sweep(a: &SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
+    let spec = experiment::SweepSpec {
+        methods: a.methods.iter().map(|&m| m.into()).collect(),
+        heights: a.heights.clone(),
+        offsets_x: a.offsets_x.clone(),
+        offsets_y: a.offsets_y.clone(),
+        ball_masses: a.ball_masses.clone(),
+        contact_stiffnesses: a.contact_stiffness.clone(),
+        restitutions: a.restitution.clone(),
+        seeds: a.seeds,
+        duration: a.duration,
+    };
+    let scenarios = spec.scenarios();
+    if scenarios.is_empty() {
+        return Err("the sweep is empty: every list needs a value and --seeds must be ≥ 1".into());
+    }
+    for s in &scenarios {
+        s.validate()?;
+    }
+    let config = catcher_config(a.config.as_deref())?;
+    let model = load_model(a.model.as_deref())?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(scenarios.len() as u64)
+    };
+    let mut csv = String::from(experiment::SWEEP_HEADER);
+    csv.push('\n');
+    let mut runs = Vec::with_capacity(scenarios.len());
+    for s in &scenarios {
+        let run = simulate(s, &config, Some(model.clone()))?;
+        csv.push_str(&experiment::sweep_row(&run));
+        csv.push('\n');
+        runs.push(run);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let csv_path = a.out.join("sweep.csv");
+    std::fs::write(&csv_path, csv).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    let summary = experiment::sweep_summary(&runs);
+    let summary_path = a.out.join("summary.md");
+    std::fs::write(&summary_path, &summary)
+        .map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    print!("{summary}");
+    println!(
+        "wrote {} ({} runs) and {}",
+        csv_path.display(),
+        runs.len(),
+        summary_path.display()
+    );
+    Ok(())
+}
+
 /// Catching method on the command line.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum MethodArg {
@@ -167,10 +327,7 @@ fn run_sim(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
         duration: a.duration,
     };
     scenario.validate()?;
-    let config = match &a.config {
-        Some(path) => softcatch_host::config::load(path, CatcherConfig::default())?,
-        None => CatcherConfig::default(),
-    };
+    let config = catcher_config(a.config.as_deref())?;
     let model = load_model(a.model.as_deref())?;
     let run = simulate(&scenario, &config, Some(model))?;
     std::fs::create_dir_all(&a.out)
@@ -321,6 +478,26 @@ fn main() -> ExitCode {
         Command::Sim(args) => {
             if let Err(e) = run_sim(&args) {
                 eprintln!("softcatch sim: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        Command::Experiment {
+            out,
+            json,
+            config,
+            model,
+            no_plots,
+        } => {
+            if let Err(e) =
+                run_experiment(&out, json, config.as_deref(), model.as_deref(), !no_plots)
+            {
+                eprintln!("softcatch experiment: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        Command::Sweep(args) => {
+            if let Err(e) = run_sweep(&args) {
+                eprintln!("softcatch sweep: {e}");
                 return ExitCode::FAILURE;
             }
         }
