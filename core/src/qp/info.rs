@@ -11,7 +11,7 @@ pub enum Status {
     /// Converged: primal and dual residuals within tolerance (polished or not, see
     /// [`Info::polish`]).
     Solved,
-    /// The iteration cap was reached; the solution is the last iterate made feasible for the
+    /// The iteration cap or the work budget ([`super::Settings::work_budget`]) was reached; the solution is the last iterate made feasible for the
     /// rate and velocity bounds (position bounds best effort, see [`Info::prim_res`]).
     MaxIterations,
     /// A certificate of primal infeasibility was found: no plan satisfies all bounds (e.g. a
@@ -66,4 +66,6 @@ pub struct Info {
     pub polish_attempts: u32,
     /// Objective value ½xᵀPx + qᵀx (constant terms excluded).
     pub objective: f64,
+    /// Work done, in the iteration equivalents of [`super::Settings::work_budget`].
+    pub work: u32,
 }

@@ -39,7 +39,11 @@
 //! set of strongly weighted rows changes) ≈ 20·T, a termination check ≈ 30·T, one polish round
 //! (exact solve, multiplier sweep, active-set check) ≈ 100·T. A solve costs at most
 //! `max_iter` iterations, `max_iter / check_interval` checks and `polish_rounds` rounds per
-//! polish attempt: bounded, whatever the data.
+//! polish attempt: bounded, whatever the data. [`Settings::work_budget`] bounds the whole solve
+//! in one number (iterations, checks and polish rounds together), which is what a hard
+//! real-time caller needs: it caps the solve's time at the budget times the cost of one unit
+//! (≈ 1.5 µs at T = 100 on the development machine), and a receding-horizon caller continues
+//! from the unconverged iterate at its next solve.
 //!
 //! Memory is fixed by the capacity N: 15·N doubles and 3·N bytes per axis — 61.5 KiB for
 //! N = 512 (a six-axis [`crate::plan::Planner`] with its object arrays: about 400 KiB).

@@ -126,6 +126,16 @@ pub struct Settings {
     pub polish: Polish,
     /// Active-set correction rounds per polish (1 is OSQP's single polish).
     pub polish_rounds: u32,
+    /// Cap on the work of one solve, in iteration equivalents: an ADMM iteration or a
+    /// termination check counts 1, a polish round 2 (≈ 100·T flops against ≈ 50·T; a ρ
+    /// refactorisation, ≈ 20·T, rides on the check that triggers it). `max_iter` and
+    /// `polish_rounds` bound the iterations and the rounds of one polish, but not how often a
+    /// solve polishes; this bounds the whole solve, so its time is at most
+    /// `work_budget` × (the cost of one unit at horizon T) whatever the data. When it runs
+    /// out the solve ends as at the iteration cap ([`super::Status::MaxIterations`], the
+    /// iterate made bound-respecting), and a receding-horizon caller continues from that
+    /// iterate at its next solve. Default `u32::MAX` (no cap beyond the other two).
+    pub work_budget: u32,
 }
 
 impl Default for Settings {
@@ -149,6 +159,7 @@ impl Default for Settings {
             check_interval: 5,
             polish: Polish::Eager,
             polish_rounds: 8,
+            work_budget: u32::MAX,
         }
     }
 }
@@ -253,6 +264,13 @@ impl Settings {
         if self.polish_rounds == 0 {
             return Err(InputError::NotPositive {
                 field: "settings.polish_rounds",
+                value: 0.0,
+            }
+            .into());
+        }
+        if self.work_budget == 0 {
+            return Err(InputError::NotPositive {
+                field: "settings.work_budget",
                 value: 0.0,
             }
             .into());

@@ -176,6 +176,12 @@ impl<const N: usize> AxisSolver<N> {
         self.rho_weak = self.rho.map(|r| r * self.settings.rho_inactive_ratio);
     }
 
+    /// Sets the work budget of the following solves ([`Settings::work_budget`]; at least 1):
+    /// a run-time setting, so a caller can share one budget among several solvers.
+    pub fn set_work_budget(&mut self, budget: u32) {
+        self.settings.work_budget = budget.max(1);
+    }
+
     /// ρ of row `c` at stage `k`.
     #[inline(always)]
     fn rho_at(&self, c: usize, k: usize) -> f64 {
@@ -247,14 +253,17 @@ impl<const N: usize> AxisSolver<N> {
         self.refactor();
         let interval = self.settings.check_interval;
         let mut iter = 0;
-        while iter < self.settings.max_iter {
+        while iter < self.settings.max_iter && self.spend(1) {
             iter += 1;
             let track_dy = iter.is_multiple_of(interval);
             self.iterate(data, track_dy);
+            self.info.iterations = iter;
             if !track_dy && iter != self.settings.max_iter {
                 continue;
             }
-            self.info.iterations = iter;
+            if !self.spend(1) {
+                break;
+            }
             let res = self.residuals(data);
             if !(res.prim.is_finite() && res.dual.is_finite()) {
                 self.cold_start();
@@ -301,6 +310,18 @@ impl<const N: usize> AxisSolver<N> {
         let res = self.residuals(data);
         self.finish(data, Status::MaxIterations, res);
         &self.info
+    }
+
+    /// Takes `units` from the solve's work budget ([`Settings::work_budget`]); `false`, and
+    /// nothing taken, if they are not left.
+    fn spend(&mut self, units: u32) -> bool {
+        match self.info.work.checked_add(units) {
+            Some(w) if w <= self.settings.work_budget => {
+                self.info.work = w;
+                true
+            }
+            _ => false,
+        }
     }
 
     fn finish(&mut self, data: &AxisData<'_>, status: Status, res: Residuals) {
@@ -582,6 +603,9 @@ impl<const N: usize> AxisSolver<N> {
         }
         self.guess_signature = h;
         for _ in 0..self.settings.polish_rounds {
+            if !self.spend(2) {
+                return false;
+            }
             self.info.polish_attempts += 1;
             if !self.polish_solve(data) {
                 self.repair_chains();
