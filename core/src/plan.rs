@@ -6,6 +6,12 @@
 //! falls; storage stays at the capacity `N` and the tail is simply not used), warm-starts each
 //! axis from its previous solution shifted by the time elapsed, and solves.
 //!
+//! The six solves of one plan share [`PlannerConfig::work_budget`], so a plan's time is
+//! bounded by the configuration, not by the data. A solve that runs out of budget returns its
+//! bound-respecting iterate (the plan is [`PlanStatus::Degraded`]) and the next plan continues
+//! the iteration from it, shifted like any warm start: a cold solve that needs more than one
+//! plan's budget is spread over several plans (a real-time iteration scheme).
+//!
 //! Axes 0–2 are the EE position in the base frame; z (axis 2) carries the height reward γ and
 //! tracks the object's lowest point (centre minus radius), x and y track its centre. Axes 3–5
 //! are the rotation vector of the EE orientation relative to the orientation at [`Planner::reset`]
@@ -59,6 +65,15 @@ pub struct PlannerConfig {
     pub floor_height: f64,
     /// Object radius, m (centre to lowest point). Default 0.0475 (the paper's ball).
     pub object_radius: f64,
+    /// Work one plan may spend on its six axis solves together, in the iteration equivalents
+    /// of [`Settings::work_budget`] (an ADMM iteration or check 1, a polish round 2). Each
+    /// axis in turn may use what the axes before it left, less one polish round (2) for each
+    /// axis after it, and never more than `settings.work_budget`; so a plan's solves cost at
+    /// most this many units, whatever the data. An axis that runs out ends with
+    /// [`crate::qp::Status::MaxIterations`], the plan is [`PlanStatus::Degraded`] and the
+    /// next plan continues from the shifted iterate (see the module docs). At least
+    /// 2·[`AXES`] = 12. Default `u32::MAX` (no shared bound).
+    pub work_budget: u32,
     /// Solver settings shared by the six axes.
     pub settings: Settings,
 }
@@ -79,12 +94,19 @@ impl Default for PlannerConfig {
             rotation_range: 0.5,
             floor_height: 0.0,
             object_radius: 0.0475,
+            work_budget: u32::MAX,
             settings: Settings::default(),
         }
     }
 }
 
 const AXIS_NAMES: [&str; AXES] = ["x", "y", "z", "rx", "ry", "rz"];
+
+/// Work units of one polish round ([`Settings::work_budget`]).
+const POLISH_ROUND_WORK: u32 = 2;
+
+/// Smallest [`PlannerConfig::work_budget`]: one polish round per axis.
+const MIN_WORK_BUDGET: u32 = POLISH_ROUND_WORK * AXES as u32;
 
 impl PlannerConfig {
     /// The QP configuration of axis `i` (0–5).
@@ -134,6 +156,15 @@ impl PlannerConfig {
                 axis: AXIS_NAMES[i],
                 error,
             })?;
+        }
+        if self.work_budget < MIN_WORK_BUDGET {
+            return Err(InputError::OutOfRange {
+                field: "planner.work_budget",
+                value: f64::from(self.work_budget),
+                min: f64::from(MIN_WORK_BUDGET),
+                max: f64::from(u32::MAX),
+            }
+            .into());
         }
         self.settings.validate().map_err(PlanError::Settings)?;
         Ok(())
@@ -406,7 +437,14 @@ impl<const N: usize> Planner<N> {
             (rotation.z, twist.angular.z),
         ];
         let mut all_solved = true;
+        let mut work_left = cfg.work_budget;
         for (i, solver) in self.solvers.iter_mut().enumerate() {
+            // What the axes before left, less one polish round for each axis after this one.
+            let reserved = POLISH_ROUND_WORK * (AXES - 1 - i) as u32;
+            let share = work_left
+                .saturating_sub(reserved)
+                .min(cfg.settings.work_budget);
+            solver.set_work_budget(share);
             if shift == usize::MAX {
                 solver.cold_start();
             } else {
@@ -424,6 +462,7 @@ impl<const N: usize> Planner<N> {
                 object_position: po,
             };
             let info = *solver.solve(&data);
+            work_left = work_left.saturating_sub(info.work);
             all_solved &= info.status.is_solved();
             self.plan.axes[i] = info;
             self.plan.velocity[i] = solver.solution().first().copied().unwrap_or(0.0);
