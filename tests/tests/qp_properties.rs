@@ -492,3 +492,69 @@ fn planner_finds_the_catching_point_and_shrinks_the_horizon() {
     }
     panic!("no contact within 0.4 s");
 }
+
+/// The catcher's planner with its shared work budget on the fixture-like drop (dt = 4 ms): no
+/// plan spends more than the budget, the cold first plan is Degraded with a bound-respecting
+/// first velocity, the iteration continues across plans until it converges, and the result
+/// then equals the unbudgeted plan's.
+#[test]
+fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
+    let budget = softcatch_core::catcher::PLANNER_WORK_BUDGET;
+    let budgeted = softcatch_core::catcher::CatcherConfig::default().planner;
+    assert_eq!(budgeted.work_budget, budget);
+    let free = PlannerConfig {
+        work_budget: u32::MAX,
+        ..budgeted
+    };
+    let mut planners: [Box<Planner<CAP>>; 2] =
+        [budgeted, free].map(|c| Box::new(Planner::new(c).unwrap()));
+    let release = Vector3::new(0.45, 0.0, 0.5 + 0.27 + 0.0475);
+    let ball = Ballistic::free_fall(release).unwrap();
+    let pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+    for p in &mut planners {
+        p.reset(UnitQuaternion::identity());
+    }
+    let mut converged_at = None;
+    for k in 0..10 {
+        let now = k as f64 * budgeted.dt;
+        let [b, f] = &mut planners;
+        let plan = *b.plan(now, &pose, &Twist::default(), &ball, 0.0);
+        let reference = *f.plan(now, &pose, &Twist::default(), &ball, 0.0);
+        assert_eq!(reference.status, PlanStatus::Planned);
+        let work: u32 = plan.axes.iter().map(|a| a.work).sum();
+        assert!(work <= budget, "plan {k}: {work} > {budget}");
+        let dv = budgeted.acceleration_max * budgeted.dt;
+        assert!(plan.velocity[2].abs() <= dv + 1e-12, "plan {k}: {plan:?}");
+        if k == 0 {
+            assert_eq!(
+                plan.status,
+                PlanStatus::Degraded,
+                "the cold plan needs more"
+            );
+            assert!(reference.axes[2].work > budget, "{:?}", reference.axes[2]);
+        }
+        if plan.status == PlanStatus::Planned {
+            converged_at.get_or_insert(k);
+            for i in 0..6 {
+                assert!(
+                    (plan.velocity[i] - reference.velocity[i]).abs() < 1e-6,
+                    "plan {k}"
+                );
+            }
+        }
+    }
+    // Less than one polish round per axis is refused, naming the field.
+    let e = Planner::<CAP>::new(PlannerConfig {
+        work_budget: 11,
+        ..budgeted
+    })
+    .map(|_| ())
+    .unwrap_err();
+    assert!(
+        matches!(e, PlanError::Invalid(ref i) if i.field() == "planner.work_budget"),
+        "{e:?}"
+    );
+    let k = converged_at.expect("the budgeted solve converges over plans");
+    println!("budget {budget}: the cold solve converged in plan {k}");
+    assert!(k <= 4, "{k}");
+}
