@@ -145,6 +145,12 @@ pub struct CatcherConfig {
     pub fault_stiffness: f64,
     /// Largest age of the wrench sample relative to the robot state, s. Default 5 ms.
     pub wrench_max_age: f64,
+    /// Largest forward step of the robot clock from one tick to the next, s; a longer gap
+    /// faults the tick ([`FaultReason::TimeGap`]). Default 20 ms: libfranka aborts control
+    /// after 20 lost 1 ms packets in a row (DESIGN §7), so a longer gap means the robot is no
+    /// longer being controlled; and a gap is integrated into the desired pose as it is (at
+    /// 1 m/s, 20 ms moves the target by 2 cm).
+    pub max_tick_gap: f64,
     /// Largest age of the object information during PreCatch, s. Default 20 ms (a camera at
     /// 100 Hz or faster, one or two frames of delay).
     pub object_max_age: f64,
@@ -200,6 +206,7 @@ impl Default for CatcherConfig {
             pre_catch_stiffness: Gains::PAPER_TRANSLATIONAL_STIFFNESS,
             fault_stiffness: 250.0,
             wrench_max_age: 5e-3,
+            max_tick_gap: 20e-3,
             object_max_age: 20e-3,
             joint_speed_fraction: 0.5,
             hold_speed: 0.02,
@@ -226,6 +233,7 @@ impl CatcherConfig {
         positive("catcher.rotational_stiffness", self.rotational_stiffness)?;
         positive("catcher.wrench_max_age", self.wrench_max_age)?;
         positive("catcher.object_max_age", self.object_max_age)?;
+        positive("catcher.max_tick_gap", self.max_tick_gap)?;
         crate::error::in_range(
             "catcher.joint_speed_fraction",
             self.joint_speed_fraction,
@@ -327,6 +335,14 @@ pub enum FaultReason {
     Input(InputError),
     /// The robot time did not increase since the last tick, s.
     TimeNotIncreasing {
+        /// Time of the last tick.
+        previous: f64,
+        /// Time of this tick.
+        now: f64,
+    },
+    /// The robot time advanced by more than [`CatcherConfig::max_tick_gap`] since the last
+    /// tick (lost ticks, a paused process or a corrupted clock), s.
+    TimeGap {
         /// Time of the last tick.
         previous: f64,
         /// Time of this tick.
@@ -735,6 +751,12 @@ impl Catcher {
         crate::error::finite("wrench_time", input.wrench_time).map_err(FaultReason::Input)?;
         if self.started && s.time <= self.last_time {
             return Err(FaultReason::TimeNotIncreasing {
+                previous: self.last_time,
+                now: s.time,
+            });
+        }
+        if self.started && s.time - self.last_time > self.config.max_tick_gap {
+            return Err(FaultReason::TimeGap {
                 previous: self.last_time,
                 now: s.time,
             });

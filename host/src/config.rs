@@ -90,6 +90,7 @@ struct CatcherSection {
     rotational_stiffness: Option<f64>,
     fault_stiffness: Option<f64>,
     wrench_max_age: Option<f64>,
+    max_tick_gap: Option<f64>,
     object_max_age: Option<f64>,
     joint_speed_fraction: Option<f64>,
     hold_speed: Option<f64>,
@@ -154,6 +155,7 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     set(&mut c.rotational_stiffness, k.rotational_stiffness);
     set(&mut c.fault_stiffness, k.fault_stiffness);
     set(&mut c.wrench_max_age, k.wrench_max_age);
+    set(&mut c.max_tick_gap, k.max_tick_gap);
     set(&mut c.object_max_age, k.object_max_age);
     set(&mut c.joint_speed_fraction, k.joint_speed_fraction);
     set(&mut c.hold_speed, k.hold_speed);

@@ -336,6 +336,61 @@ fn time_going_backwards_faults() {
     );
 }
 
+/// A forward jump of the robot clock beyond `max_tick_gap` (default 20 ms) would otherwise be
+/// integrated into the desired pose as it is.
+#[test]
+fn time_jumping_ahead_faults() {
+    let gap = CatcherConfig::default().max_tick_gap;
+    assert_eq!(gap, 20e-3);
+    let s = fault_after(|i| {
+        i.robot.time += 0.05;
+        i.wrench_time = i.robot.time;
+        if let Some(o) = &mut i.object {
+            o.time = i.robot.time;
+        }
+    });
+    println!("{s:?}");
+    assert!(
+        matches!(s, Status::Fault(FaultReason::TimeGap { previous, now })
+            if now - previous > gap && (now - previous - 0.051).abs() < 1e-9),
+        "{s:?}"
+    );
+}
+
+#[test]
+fn a_tick_gap_within_the_bound_is_nominal() {
+    let config = PlantConfig::default();
+    let plant = Plant::new(config).unwrap();
+    let mut c = catcher(Method::VmVic, &config);
+    let mut out = TickOutput::default();
+    let obs = *plant.observation();
+    let mut i = input(&obs, true);
+    assert_eq!(c.step(&i, &mut out), Status::Nominal);
+    // 19 lost ticks: still within the 20 ms bound.
+    i.robot.time += 0.019;
+    i.wrench_time = i.robot.time;
+    if let Some(o) = &mut i.object {
+        o.time = i.robot.time;
+    }
+    assert_eq!(c.step(&i, &mut out), Status::Nominal);
+}
+
+#[test]
+fn max_tick_gap_is_validated_by_name() {
+    let config = CatcherConfig {
+        method: Method::FpIc,
+        max_tick_gap: 0.0,
+        ..CatcherConfig::default()
+    };
+    assert_eq!(
+        Catcher::new(config, None).unwrap_err(),
+        CatcherError::Invalid(InputError::NotPositive {
+            field: "catcher.max_tick_gap",
+            value: 0.0
+        })
+    );
+}
+
 #[test]
 fn stale_object_information_faults_in_flight() {
     let s = fault_after(|i| {

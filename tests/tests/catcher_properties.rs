@@ -288,7 +288,7 @@ fn spoil(rng: &mut impl Rng, i: &mut TickInput, previous: f64, clock: &mut f64) 
             };
             set_time(i, t);
         }
-        // Time jumping far ahead, for good.
+        // Time jumping far ahead, for good (beyond `max_tick_gap` it faults as a time gap).
         3 => {
             *clock += 10f64.powf(r.random_range(-2.0..12.0));
             set_time(i, *clock);
@@ -396,7 +396,7 @@ struct Tally {
 fn fault_kind(r: &FaultReason) -> usize {
     match r {
         FaultReason::Input(_) => 0,
-        FaultReason::TimeNotIncreasing { .. } => 1,
+        FaultReason::TimeNotIncreasing { .. } | FaultReason::TimeGap { .. } => 1,
         FaultReason::StaleWrench { .. } => 2,
         FaultReason::StaleObject { .. } => 3,
         FaultReason::Control(_) => 4,
@@ -669,7 +669,7 @@ fn step_keeps_its_invariants_on_random_and_garbage_inputs() {
     }
     println!(
         "{} ticks ({} spoiled, {} near-singular) in {e} episodes, {:.1} s; faults by reason \
-         (input, time, stale wrench, stale object, control): {:?}",
+         (input, time backwards or gap, stale wrench, stale object, control): {:?}",
         tally.ticks,
         tally.spoiled,
         tally.near_singular,
