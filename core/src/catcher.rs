@@ -21,24 +21,24 @@
 //! inside `Planner<PLANNER_CAPACITY>`.
 //!
 //! Worst-case planning time: a planning tick's solves are bounded by the planner's shared work
-//! budget, [`PLANNER_WORK_BUDGET`] = 40 iteration equivalents by default
+//! budget, [`PLANNER_WORK_BUDGET`] = 30 iteration equivalents by default
 //! ([`PlannerConfig::work_budget`]); while a solve is unfinished the plan is
 //! [`PlanStatus::Degraded`], its bound-respecting iterate is executed, and the next plan
-//! continues from it. Unbounded, the cold first plan of a catch (T = 100 stages; the vertical
-//! axis needs 50 ADMM iterations and 9 polish attempts, 78 units, from the rollout guess — the
+//! continues from it (without the eager polish, whose guess would be the unconverged
+//! iterate's). Unbounded, the cold first plan of a catch (T = 100 stages; the vertical axis
+//! needs 50 ADMM iterations and 9 polish attempts, 78 units, from the rollout guess — the
 //! optimum first rises, the guess follows the falling object) cost 145–150 µs median and up to
 //! ≈ 300 µs on the fixture (`step-wcet`), and warm plans late in the flight, disturbed by the
-//! joint-speed scaling, needed up to 165 iterations. Measured cost of a plan ≈ 10 µs + 1.5 µs
-//! per unit at T = 100 (budgets 24, 30, 40, 60: 46, 55, 71, 101 µs median on the first
-//! tick). 40 keeps the bound at capacity (T = 128, ≈ 1.9 µs per unit extrapolated) below
-//! ≈ 90 µs, and the cold solve finishes in the third plan (8 ms); the warm plans after
-//! ≈ 120 ms, disturbed by the joint-speed scaling, often end Degraded too and converge over
-//! the following plans. 30 was too little: the failed eager polish takes 16 units of each
-//! plan and the iterate never converged in flight. On the fixture the catch is unchanged
-//! within 2 % (`catcher_closed_loop`, VM-VIC: relative velocity at impact 2.051 → 2.060 m/s,
-//! peak sensor force 246.9 → 242.0 N, Hold at the same tick). A preparation solve in Idle was
-//! not taken: Idle may last a single tick (an object seen at once, as in the fixture), and
-//! the planner's memory is already written by [`Catcher::new`].
+//! joint-speed scaling, needed up to 165 iterations. A plan costs ≈ 10 µs + 1.5 µs per unit at
+//! T = 100 (first-tick medians with budgets 24, 30, 40, 60: 46, 55, 71, 101 µs). 30 keeps the
+//! bound at the capacity (T = 128, ≈ 1.9 µs per unit extrapolated) near 70 µs, and the cold
+//! solve finishes in the third plan (8 ms); the warm plans after ≈ 120 ms often end Degraded
+//! too and converge over the following plans. (While a resumed solve still began with an
+//! eager polish, its 8 failed rounds took 16 units of every plan and 30 never converged in
+//! flight.) On the fixture the catch is unchanged (`catcher_closed_loop`: the same relative
+//! velocity at impact, peak forces and Hold tick as without a budget). A preparation solve in
+//! Idle was not taken: Idle may last a single tick (an object seen at once, as in the
+//! fixture), and the planner's memory is already written by [`Catcher::new`].
 //!
 //! The planner starts each solve from the *desired* state (the integrated pose and the velocity
 //! last commanded), not from the measured one. The impedance law tracks the plan with a lag, and
@@ -94,7 +94,7 @@ use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
 pub const PLANNER_CAPACITY: usize = 128;
 
 /// The default [`PlannerConfig::work_budget`] of the catcher's planner (module docs).
-pub const PLANNER_WORK_BUDGET: u32 = 40;
+pub const PLANNER_WORK_BUDGET: u32 = 30;
 
 /// Standard gravity, m/s².
 const STANDARD_GRAVITY: f64 = 9.806_65;

@@ -85,10 +85,11 @@ pub enum Polish {
     Off,
     /// After ADMM has converged, as in OSQP.
     AtTermination,
-    /// Before the first iteration (on the warm-start active set), then whenever ADMM's
-    /// active-set guess has stayed the same over a check interval and was not polished yet,
-    /// and at convergence; the solve ends at the first polish that passes the optimality
-    /// checks.
+    /// Before the first iteration (on the warm-start active set, unless the warm start is an
+    /// unconverged iterate: the last solve ended at the iteration cap or the work budget),
+    /// then whenever ADMM's active-set guess has stayed the same over a check interval and
+    /// was not polished yet, and at convergence; the solve ends at the first polish that
+    /// passes the optimality checks.
     Eager,
 }
 

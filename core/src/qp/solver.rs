@@ -229,6 +229,9 @@ impl<const N: usize> AxisSolver<N> {
     /// Solves the QP for `data`, warm-started from the stored solution (shifted by the caller),
     /// and returns the report.
     pub fn solve(&mut self, data: &AxisData<'_>) -> &Info {
+        // Continuing an unconverged iterate (the last solve ran out of iterations or budget):
+        // its active set is no guess worth an eager polish.
+        let resumed = self.horizon > 0 && self.info.status == Status::MaxIterations;
         self.info = Info::default();
         if let Err(e) = data.validate(N) {
             self.info.status = Status::InvalidInput(e);
@@ -242,7 +245,7 @@ impl<const N: usize> AxisSolver<N> {
         let mut previous_signature = None;
         // Cold, the first guess is the active set of the bound-respecting rollout that follows
         // the object (see `extend_warm_start`); the rounds correct it.
-        if self.settings.polish == Polish::Eager {
+        if self.settings.polish == Polish::Eager && !resumed {
             if self.try_polish(data) {
                 return &self.info;
             }
