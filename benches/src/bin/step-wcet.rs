@@ -8,11 +8,13 @@
 //!
 //! Prints per method and phase: ticks, median, p99, p99.9 and worst µs and the worst as a share
 //! of the ~300 µs budget of a Franka control callback, with the number of calls over 1 ms (on a
-//! shared machine, preemptions rather than the code); and `size_of::<Catcher>()`. With
-//! `--json` it prints one JSON object instead:
-//! `{"fp-ic":{"idle":{"median_us":..,"p99_us":..,"p999_us":..,"max_us":..,"ticks":..},..},..,
-//! "catcher_bytes":..}` (phase keys `idle`, `precatch`, `postcatch`, `hold`, `fault`; a phase
-//! that was never timed is left out).
+//! shared machine, preemptions rather than the code); the worst tick median: for each tick
+//! index of a catch the median over the catches, the largest over the tick indices (the
+//! costliest tick of a catch, e.g. the cold first plan, with a preemption of one catch's tick
+//! voted out); and `size_of::<Catcher>()`. With `--json` it prints one JSON object instead:
+//! `{"fp-ic":{"idle":{"median_us":..,"p99_us":..,"p999_us":..,"max_us":..,
+//! "worst_tick_median_us":..,"ticks":..},..},.., "catcher_bytes":..}` (phase keys `idle`,
+//! `precatch`, `postcatch`, `hold`, `fault`; a phase that was never timed is left out).
 //!
 //! The worst case on a shared, non-real-time machine is the scheduler's as much as the code's:
 //! run it pinned to one core, e.g.
@@ -99,9 +101,32 @@ fn plant_config(rep: usize) -> PlantConfig {
     }
 }
 
+/// Timings of one phase: every call's µs, and the calls by tick index within a catch.
+#[derive(Default)]
+struct PhaseTimes {
+    all: Vec<f64>,
+    by_tick: BTreeMap<usize, Vec<f64>>,
+}
+
+impl PhaseTimes {
+    fn push(&mut self, tick: usize, us: f64) {
+        self.all.push(us);
+        self.by_tick.entry(tick).or_default().push(us);
+    }
+
+    /// The largest median over the tick indices seen in at least half of the catches.
+    fn worst_tick_median(&self, catches: usize) -> Option<f64> {
+        self.by_tick
+            .values()
+            .filter(|v| 2 * v.len() >= catches)
+            .filter_map(|v| Summary::of(v).map(|s| s.median))
+            .reduce(f64::max)
+    }
+}
+
 /// One catch; pushes the µs of each `step` into `us[phase at the start of the tick]` if timed.
 /// Returns the final plant status.
-fn run(method: Method, rep: usize, us: &mut [Vec<f64>; 5], timed: bool) -> RunStatus {
+fn run(method: Method, rep: usize, us: &mut [PhaseTimes; 5], timed: bool) -> RunStatus {
     let plant_config = plant_config(rep);
     let mut plant = Plant::new(plant_config).expect("valid plant configuration");
     let config = CatcherConfig {
@@ -113,7 +138,7 @@ fn run(method: Method, rep: usize, us: &mut [Vec<f64>; 5], timed: bool) -> RunSt
     let mut catcher = Box::new(Catcher::new(config, model).expect("valid catcher configuration"));
     let mut out = TickOutput::default();
     let mut obs = *plant.observation();
-    for _ in 0..RUN_TICKS {
+    for tick in 0..RUN_TICKS {
         let phase = catcher.phase();
         let tick_input = input(&obs, matches!(phase, Phase::Idle | Phase::PreCatch));
         let t0 = Instant::now();
@@ -124,7 +149,7 @@ fn run(method: Method, rep: usize, us: &mut [Vec<f64>; 5], timed: bool) -> RunSt
                 .iter()
                 .position(|(p, _)| *p == phase)
                 .expect("every phase is listed");
-            us[k].push(dt.as_secs_f64() * 1e6);
+            us[k].push(tick, dt.as_secs_f64() * 1e6);
         }
         obs = *plant.step(Some(&out.torque));
         if obs.status != RunStatus::Running {
@@ -145,7 +170,7 @@ fn main() {
             catcher_bytes as f64 / 1024.0
         );
         println!(
-            "{:<7} {:<10} {:>7} {:>10} {:>10} {:>10} {:>10} {:>8} {:>8}",
+            "{:<7} {:<10} {:>7} {:>10} {:>10} {:>10} {:>10} {:>8} {:>8} {:>13}",
             "method",
             "phase",
             "ticks",
@@ -154,24 +179,26 @@ fn main() {
             "p99.9 µs",
             "max µs",
             "max/300",
-            "> 1 ms"
+            "> 1 ms",
+            "worst tick µs"
         );
     }
     for (method, name) in METHODS {
-        let mut us: [Vec<f64>; 5] = Default::default();
+        let mut us: [PhaseTimes; 5] = Default::default();
         run(method, usize::MAX / 2, &mut us, false);
         let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
         let mut rep = 0;
-        while us.iter().map(Vec::len).sum::<usize>() < MIN_TICKS {
+        while us.iter().map(|p| p.all.len()).sum::<usize>() < MIN_TICKS {
             let status = run(method, rep, &mut us, true);
             *outcomes.entry(format!("{status:?}")).or_default() += 1;
             rep += 1;
         }
         let mut phases = serde_json::Map::new();
         for ((_, phase), samples) in PHASES.iter().zip(&us) {
-            let Some(s) = Summary::of(samples) else {
+            let Some(s) = Summary::of(&samples.all) else {
                 continue;
             };
+            let worst_tick = samples.worst_tick_median(rep).unwrap_or(f64::NAN);
             if json {
                 phases.insert(
                     (*phase).to_owned(),
@@ -180,14 +207,15 @@ fn main() {
                         "p99_us": s.p99,
                         "p999_us": s.p999,
                         "max_us": s.max,
+                        "worst_tick_median_us": worst_tick,
                         "ticks": s.count,
                     }),
                 );
             } else {
-                let slow = samples.iter().filter(|&&t| t > SLOW_US).count();
+                let slow = samples.all.iter().filter(|&&t| t > SLOW_US).count();
                 println!(
                     "{name:<7} {phase:<10} {:>7} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>7.1} % \
-                     {slow:>8}",
+                     {slow:>8} {worst_tick:>13.2}",
                     s.count,
                     s.median,
                     s.p99,
