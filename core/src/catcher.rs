@@ -28,6 +28,26 @@
 //! PreCatch. A 4 ms step keeps the horizon of a 27 cm drop (≈ 0.23 s) near 60 stages, well
 //! inside `Planner<PLANNER_CAPACITY>`.
 //!
+//! Worst-case planning time: a planning tick's solves are bounded by the planner's shared work
+//! budget, [`PLANNER_WORK_BUDGET`] = 30 iteration equivalents by default
+//! ([`PlannerConfig::work_budget`]); while a solve is unfinished the plan is
+//! [`PlanStatus::Degraded`], its bound-respecting iterate is executed, and the next plan
+//! continues from it (without the eager polish, whose guess would be the unconverged
+//! iterate's). Unbounded, the cold first plan of a catch (T = 100 stages; the vertical axis
+//! needs 50 ADMM iterations and 9 polish attempts, 78 units, from the rollout guess — the
+//! optimum first rises, the guess follows the falling object) cost 145–150 µs median and up to
+//! ≈ 300 µs on the fixture (`step-wcet`), and warm plans late in the flight, disturbed by the
+//! joint-speed scaling, needed up to 165 iterations. A plan costs ≈ 10 µs + 1.5 µs per unit at
+//! T = 100 (first-tick medians with budgets 24, 30, 40, 60: 46, 55, 71, 101 µs). 30 keeps the
+//! bound at the capacity (T = 128, ≈ 1.9 µs per unit extrapolated) near 70 µs, and the cold
+//! solve finishes in the third plan (8 ms); the warm plans after ≈ 120 ms often end Degraded
+//! too and converge over the following plans. (While a resumed solve still began with an
+//! eager polish, its 8 failed rounds took 16 units of every plan and 30 never converged in
+//! flight.) On the fixture the catch is unchanged (`catcher_closed_loop`: the same relative
+//! velocity at impact, peak forces and Hold tick as without a budget). A preparation solve in
+//! Idle was not taken: Idle may last a single tick (an object seen at once, as in the
+//! fixture), and the planner's memory is already written by [`Catcher::new`].
+//!
 //! The planner starts each solve from the *desired* state (the integrated pose and the velocity
 //! last commanded), not from the measured one. The impedance law tracks the plan with a lag, and
 //! the planner's acceleration bound allows only one step of Δv from its initial velocity: planned
@@ -81,6 +101,9 @@ use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
 /// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each).
 pub const PLANNER_CAPACITY: usize = 128;
 
+/// The default [`PlannerConfig::work_budget`] of the catcher's planner (module docs).
+pub const PLANNER_WORK_BUDGET: u32 = 30;
+
 /// Standard gravity, m/s².
 const STANDARD_GRAVITY: f64 = 9.806_65;
 
@@ -108,7 +131,8 @@ pub enum Method {
 pub struct CatcherConfig {
     /// The catching strategy. Default [`Method::VmVic`].
     pub method: Method,
-    /// The velocity-matching planner. Default: [`PlannerConfig::default`] with `dt` = 4 ms.
+    /// The velocity-matching planner. Default: [`PlannerConfig::default`] with `dt` = 4 ms
+    /// and `work_budget` = [`PLANNER_WORK_BUDGET`] (module docs).
     pub planner: PlannerConfig,
     /// The impedance controller. Default: [`ControllerConfig::default`] (1 ms period) with
     /// [`DampingDesign::DoubleDiagonalisation`] instead of the paper's element-wise damping —
@@ -133,6 +157,12 @@ pub struct CatcherConfig {
     pub fault_stiffness: f64,
     /// Largest age of the wrench sample relative to the robot state, s. Default 5 ms.
     pub wrench_max_age: f64,
+    /// Largest forward step of the robot clock from one tick to the next, s; a longer gap
+    /// faults the tick ([`FaultReason::TimeGap`]). Default 20 ms: libfranka aborts control
+    /// after 20 lost 1 ms packets in a row (DESIGN §7), so a longer gap means the robot is no
+    /// longer being controlled; and a gap is integrated into the desired pose as it is (at
+    /// 1 m/s, 20 ms moves the target by 2 cm).
+    pub max_tick_gap: f64,
     /// Largest age of the object information during PreCatch, s. Default 20 ms (a camera at
     /// 100 Hz or faster, one or two frames of delay).
     pub object_max_age: f64,
@@ -176,6 +206,7 @@ impl Default for CatcherConfig {
             method: Method::default(),
             planner: PlannerConfig {
                 dt: 4e-3,
+                work_budget: PLANNER_WORK_BUDGET,
                 ..PlannerConfig::default()
             },
             controller: ControllerConfig {
@@ -187,6 +218,7 @@ impl Default for CatcherConfig {
             pre_catch_stiffness: Gains::PAPER_TRANSLATIONAL_STIFFNESS,
             fault_stiffness: 250.0,
             wrench_max_age: 5e-3,
+            max_tick_gap: 20e-3,
             object_max_age: 20e-3,
             joint_speed_fraction: 0.5,
             hold_speed: 0.02,
@@ -213,6 +245,7 @@ impl CatcherConfig {
         positive("catcher.rotational_stiffness", self.rotational_stiffness)?;
         positive("catcher.wrench_max_age", self.wrench_max_age)?;
         positive("catcher.object_max_age", self.object_max_age)?;
+        positive("catcher.max_tick_gap", self.max_tick_gap)?;
         crate::error::in_range(
             "catcher.joint_speed_fraction",
             self.joint_speed_fraction,
@@ -314,6 +347,14 @@ pub enum FaultReason {
     Input(InputError),
     /// The robot time did not increase since the last tick, s.
     TimeNotIncreasing {
+        /// Time of the last tick.
+        previous: f64,
+        /// Time of this tick.
+        now: f64,
+    },
+    /// The robot time advanced by more than [`CatcherConfig::max_tick_gap`] since the last
+    /// tick (lost ticks, a paused process or a corrupted clock), s.
+    TimeGap {
         /// Time of the last tick.
         previous: f64,
         /// Time of this tick.
@@ -724,6 +765,12 @@ impl Catcher {
         crate::error::finite("wrench_time", input.wrench_time).map_err(FaultReason::Input)?;
         if self.started && s.time <= self.last_time {
             return Err(FaultReason::TimeNotIncreasing {
+                previous: self.last_time,
+                now: s.time,
+            });
+        }
+        if self.started && s.time - self.last_time > self.config.max_tick_gap {
+            return Err(FaultReason::TimeGap {
                 previous: self.last_time,
                 now: s.time,
             });
