@@ -3,9 +3,11 @@
 //! - [`learn`]: the offline learning chain from human demonstrations to a model file.
 //! - [`config`]: the controller configuration file (TOML).
 //! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
+//! - [`netft`]: the bridge from an ATI Net F/T box (RDT over UDP) to wrench samples.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
 pub mod config;
 pub mod learn;
+pub mod netft;
 pub mod sim;

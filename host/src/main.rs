@@ -76,6 +76,10 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Stream an ATI Net F/T box (RDT over UDP) and print the rate, the losses and the latest
+    /// wrench once per second; built with the `ipc` feature, also publish every sample on the
+    /// shared-memory wrench channel.
+    Netft(NetftArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -315,6 +319,126 @@ fn run_import(
     Ok(())
 }
 
+#[derive(Debug, clap::Args)]
+struct NetftArgs {
+    /// IP address of the Net F/T box (its factory setting is 192.168.1.1).
+    #[arg(long)]
+    address: std::net::IpAddr,
+    /// RDT UDP port of the box.
+    #[arg(long, default_value_t = softcatch_host::netft::RDT_PORT)]
+    port: u16,
+    /// The RDT output rate set on the box's configuration page, Hz (RDT cannot set it):
+    /// samples are stale after ten periods without one.
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Counts per N, from the box's configuration page.
+    #[arg(long, default_value_t = softcatch_host::netft::CountsPerUnit::default().counts_per_force)]
+    counts_per_force: f64,
+    /// Counts per Nm, from the box's configuration page.
+    #[arg(long, default_value_t = softcatch_host::netft::CountsPerUnit::default().counts_per_torque)]
+    counts_per_torque: f64,
+    /// Set the software bias (tare) before streaming: the current load reads zero.
+    #[arg(long)]
+    tare: bool,
+    /// Stop after this many seconds (default: run until interrupted; an interrupted run sends
+    /// no stop, the box streams until its next request).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Service name prefix of the shared-memory channels (`ipc` builds only).
+    #[arg(long, default_value = "softcatch")]
+    prefix: String,
+}
+
+fn run_netft(a: &NetftArgs) -> Result<(), Box<dyn std::error::Error>> {
+    use softcatch_host::netft::{CountsPerUnit, NetFtClient, NetFtSettings, report_line};
+    use std::time::Duration;
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        return Err(format!("--rate must be positive, got {}", a.rate).into());
+    }
+    let duration = match a.duration {
+        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
+        Some(s) => return Err(format!("--duration must be positive, got {s}").into()),
+        None => None,
+    };
+    let counts = CountsPerUnit {
+        counts_per_force: a.counts_per_force,
+        counts_per_torque: a.counts_per_torque,
+    };
+    if counts.validate().is_err() {
+        return Err(format!(
+            "--counts-per-force and --counts-per-torque must be positive, got {} and {}",
+            a.counts_per_force, a.counts_per_torque
+        )
+        .into());
+    }
+    let settings = NetFtSettings {
+        address: std::net::SocketAddr::new(a.address, a.port),
+        counts,
+        stale_after: Duration::from_secs_f64(10.0 / a.rate),
+    };
+    #[cfg(feature = "ipc")]
+    let channels = softcatch_shm::ipc::Channels::new(&a.prefix, "softcatch-netft")?;
+    #[cfg(feature = "ipc")]
+    let wrench = channels.wrench()?;
+    #[cfg(feature = "ipc")]
+    let mut publisher = wrench.publisher()?;
+    #[cfg(feature = "ipc")]
+    println!("publishing on {}", wrench.name());
+    #[cfg(not(feature = "ipc"))]
+    println!(
+        "built without the ipc feature: printing only, nothing is published (prefix {} unused)",
+        a.prefix
+    );
+    let mut client = NetFtClient::connect(settings)?;
+    if a.tare {
+        client.tare()?;
+    }
+    client.start()?;
+    println!(
+        "streaming from {} (expected {} Hz)",
+        settings.address, a.rate
+    );
+    let started = Instant::now();
+    let (mut window_start, mut window) = (started, client.counters());
+    loop {
+        let now = Instant::now();
+        let end = duration.map(|d| started + d);
+        let report_at = window_start + Duration::from_secs(1);
+        let wake = end.map_or(report_at, |e| e.min(report_at));
+        let sample = client.next(wake.saturating_duration_since(now))?;
+        #[cfg(feature = "ipc")]
+        if let Some(sample) = sample {
+            publisher.publish(sample)?;
+        }
+        #[cfg(not(feature = "ipc"))]
+        let _ = sample;
+        let now = Instant::now();
+        let finished = end.is_some_and(|e| now >= e);
+        if now >= report_at || finished {
+            let seconds = (now - window_start).as_secs_f64();
+            let counters = client.counters();
+            let line = report_line(
+                &counters.since(&window),
+                seconds,
+                a.rate,
+                client.last().as_ref(),
+            );
+            println!("{:7.1} s {line}", (now - started).as_secs_f64());
+            (window_start, window) = (now, counters);
+        }
+        if finished {
+            break;
+        }
+    }
+    client.stop()?;
+    let c = client.counters();
+    println!(
+        "total: {} datagrams, {} samples, lost {}, reordered {}, duplicate {}, malformed {}",
+        c.received, c.accepted, c.lost, c.reordered, c.duplicates, c.malformed
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -346,6 +470,12 @@ fn main() -> ExitCode {
         } => {
             if let Err(e) = run_import(&markers, &emg, &map, &axes, max_gap, &out) {
                 eprintln!("softcatch import-motive: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        Command::Netft(args) => {
+            if let Err(e) = run_netft(&args) {
+                eprintln!("softcatch netft: {e}");
                 return ExitCode::FAILURE;
             }
         }
