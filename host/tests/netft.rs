@@ -544,3 +544,44 @@ fn the_cli_refuses_bad_counts_by_flag_name() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("--counts-per-force"), "{stderr}");
 }
+
+/// With the `ipc` feature, every sample the box sends is published, in order, on the wrench
+/// channel of the given prefix.
+#[cfg(feature = "ipc")]
+#[test]
+fn the_cli_publishes_every_sample_on_the_wrench_channel() {
+    use softcatch_shm::ipc::{Channels, unique_test_prefix};
+    let prefix = unique_test_prefix();
+    let channels = Channels::new(&prefix, "netft-test").unwrap();
+    let wrench = channels.wrench().unwrap();
+    let mut subscriber = wrench.subscriber().unwrap();
+    let n = 50;
+    let fake = FakeBox::spawn(vec![records(&(1..=n).collect::<Vec<_>>())]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_softcatch"))
+        .args(["netft", "--address", "127.0.0.1", "--duration", "3"])
+        .args([
+            "--port",
+            &fake.address.port().to_string(),
+            "--prefix",
+            &prefix,
+        ])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + PATIENCE;
+    let mut got = Vec::new();
+    while got.len() < n as usize && Instant::now() < deadline {
+        match subscriber.receive().unwrap() {
+            Some(s) => got.push(s),
+            None => std::thread::sleep(Duration::from_micros(500)),
+        }
+    }
+    assert!(child.wait().unwrap().success());
+    assert_eq!(got.len(), n as usize);
+    for (s, i) in got.iter().zip(1u64..) {
+        assert_eq!(s.header.sequence, i, "the publisher numbers from 1");
+        assert_eq!(s.force, [i as f64 / 1e6, -(i as f64) / 1e6, 0.0]);
+        assert!(s.header.stamp_ns > 0 && s.is_usable());
+    }
+    assert_eq!(subscriber.lost(), 0);
+}
