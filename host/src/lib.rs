@@ -4,10 +4,12 @@
 //! - [`config`]: the controller configuration file (TOML).
 //! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
 //! - [`experiment`]: the paper's study and parameter sweeps over simulated catches.
+//! - [`netft`]: the bridge from an ATI Net F/T box (RDT over UDP) to wrench samples.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
 pub mod config;
 pub mod experiment;
 pub mod learn;
+pub mod netft;
 pub mod sim;
