@@ -4,6 +4,7 @@
 //! - [`config`]: the controller configuration file (TOML).
 //! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
 //! - [`experiment`]: the paper's study and parameter sweeps over simulated catches.
+//! - `logger` (feature `ipc`): `softcatch log`, the controller log channel to CSV.
 //! - [`netft`]: the bridge from an ATI Net F/T box (RDT over UDP) to wrench samples.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -11,5 +12,7 @@
 pub mod config;
 pub mod experiment;
 pub mod learn;
+#[cfg(feature = "ipc")]
+pub mod logger;
 pub mod netft;
 pub mod sim;

@@ -105,6 +105,9 @@ enum Command {
     /// wrench once per second; built with the `ipc` feature, also publish every sample on the
     /// shared-memory wrench channel.
     Netft(NetftArgs),
+    /// Record the controller log channel (and optionally the wrench channel) to CSV, every
+    /// record in order, losses counted and reported (`ipc` builds only).
+    Log(LogArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -477,6 +480,64 @@ fn run_import(
 }
 
 #[derive(Debug, clap::Args)]
+struct LogArgs {
+    /// CSV file for the controller log.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also record the wrench channel into this CSV file.
+    #[arg(long)]
+    wrench: Option<PathBuf>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Stop once the controller log has been silent this many seconds after its first record.
+    #[arg(long, default_value_t = 1.0)]
+    until_silent: f64,
+    /// Service name prefix of the shared-memory channels.
+    #[arg(long, default_value = "softcatch")]
+    prefix: String,
+}
+
+#[cfg(feature = "ipc")]
+fn run_log(a: &LogArgs) -> Result<(), Box<dyn std::error::Error>> {
+    use softcatch_host::logger::{LogSettings, record};
+    use std::time::Duration;
+    let seconds = |flag: &str, v: f64| -> Result<Duration, Box<dyn std::error::Error>> {
+        if v.is_finite() && v > 0.0 {
+            Ok(Duration::from_secs_f64(v))
+        } else {
+            Err(format!("{flag} must be positive, got {v}").into())
+        }
+    };
+    let settings = LogSettings {
+        duration: a.duration.map(|d| seconds("--duration", d)).transpose()?,
+        until_silent: seconds("--until-silent", a.until_silent)?,
+    };
+    let (log, wrench) = record(&a.prefix, &a.out, a.wrench.as_deref(), &settings, |name| {
+        println!("logging {name}");
+    })?;
+    let line = |what: &str, path: &Path, s: &softcatch_host::logger::ChannelSummary| {
+        println!(
+            "{what}: {} records, {} lost, sequences {:?} -> {}",
+            s.records,
+            s.lost,
+            s.sequences,
+            path.display()
+        );
+    };
+    line("controller log", &a.out, &log);
+    if let (Some(w), Some(path)) = (wrench, &a.wrench) {
+        line("wrench", path, &w);
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "ipc"))]
+fn run_log(_: &LogArgs) -> Result<(), Box<dyn std::error::Error>> {
+    Err("built without the ipc feature: rebuild with `--features ipc` to record channels".into())
+}
+
+#[derive(Debug, clap::Args)]
 struct NetftArgs {
     /// IP address of the Net F/T box (its factory setting is 192.168.1.1).
     #[arg(long)]
@@ -653,6 +714,12 @@ fn main() -> ExitCode {
         Command::Netft(args) => {
             if let Err(e) = run_netft(&args) {
                 eprintln!("softcatch netft: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        Command::Log(args) => {
+            if let Err(e) = run_log(&args) {
+                eprintln!("softcatch log: {e}");
                 return ExitCode::FAILURE;
             }
         }
