@@ -5,6 +5,7 @@
 //! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
 //! - [`experiment`]: the paper's study and parameter sweeps over simulated catches.
 //! - `logger` (feature `ipc`): `softcatch log`, the controller log channel to CSV.
+//! - `sim_ipc` (feature `ipc`): `softcatch sim --ipc`, the catch through the channels.
 //! - [`netft`]: the bridge from an ATI Net F/T box (RDT over UDP) to wrench samples.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -16,3 +17,5 @@ pub mod learn;
 pub mod logger;
 pub mod netft;
 pub mod sim;
+#[cfg(feature = "ipc")]
+pub mod sim_ipc;

@@ -31,6 +31,9 @@ enum Command {
     /// Simulate one catch on the built-in fixture (simulated Panda, plate, F/T sensor, ball):
     /// print the paper's metrics, write a per-tick CSV log and figures.
     Sim(SimArgs),
+    /// The fixture process of `sim --ipc` (started by it; not for direct use).
+    #[command(hide = true)]
+    SimFixture(SimArgs),
     /// The paper's study on the fixture: FP-IC, VM-IC and VM-VIC at 27 cm and VM-VIC at 37 cm
     /// (VM trials averaged over 3 seeds), our numbers beside the paper's Table I, which of its
     /// findings hold here, and every run's log and figures.
@@ -161,6 +164,140 @@ struct SimArgs {
     /// Skip the figures (the CSV log is still written).
     #[arg(long)]
     no_plots: bool,
+    /// Run through the shared-memory channels (`ipc` builds): the fixture in its own process
+    /// publishes the wrench and object samples, the controller reads them from the channels,
+    /// `softcatch log` records the controller log.
+    #[arg(long)]
+    ipc: bool,
+    /// Service name prefix for `--ipc` (default: one of this run's own).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// With `--ipc`: the fixture stops publishing wrench samples at this simulated time, s (a
+    /// sensor bridge that died: the controller must fault and hold).
+    #[arg(long)]
+    stop_wrench_after: Option<f64>,
+}
+
+impl SimArgs {
+    fn scenario(&self) -> Scenario {
+        Scenario {
+            method: self.method.into(),
+            height: self.height,
+            ball_mass: self.ball_mass,
+            ball_radius: self.ball_radius,
+            restitution: self.restitution,
+            contact_stiffness: self.contact_stiffness,
+            offset_x: self.offset_x,
+            offset_y: self.offset_y,
+            noise: self.noise,
+            seed: self.seed,
+            duration: self.duration,
+        }
+    }
+}
+
+#[cfg(feature = "ipc")]
+fn run_sim_ipc(a: &SimArgs, scenario: &Scenario) -> Result<(), Box<dyn std::error::Error>> {
+    let config = catcher_config(a.config.as_deref())?;
+    let model = load_model(a.model.as_deref())?;
+    let prefix = a
+        .prefix
+        .clone()
+        .unwrap_or_else(|| format!("softcatch-sim/{}", std::process::id()));
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    let log_path = a
+        .out
+        .join(format!("{}_ipc_log.csv", method_name(scenario.method)));
+    let m = match a.method {
+        MethodArg::FpIc => "fp-ic",
+        MethodArg::VmIc => "vm-ic",
+        MethodArg::VmVic => "vm-vic",
+    };
+    let mut args: Vec<String> = vec!["--method".into(), m.into()];
+    for (flag, v) in [
+        ("--height", a.height),
+        ("--ball-mass", a.ball_mass),
+        ("--ball-radius", a.ball_radius),
+        ("--restitution", a.restitution),
+        ("--contact-stiffness", a.contact_stiffness),
+        ("--offset-x", a.offset_x),
+        ("--offset-y", a.offset_y),
+        ("--noise", a.noise),
+        ("--duration", a.duration),
+    ] {
+        args.push(flag.into());
+        args.push(format!("{v:e}"));
+    }
+    args.push("--seed".into());
+    args.push(a.seed.to_string());
+    if let Some(t) = a.stop_wrench_after {
+        args.push("--stop-wrench-after".into());
+        args.push(format!("{t:e}"));
+    }
+    let exe = std::env::current_exe()?;
+    let run = softcatch_host::sim_ipc::run_controller(
+        &exe,
+        scenario,
+        &args,
+        &config,
+        Some(model),
+        &prefix,
+        &log_path,
+    )?;
+    if a.json {
+        println!("{}", run.json);
+    } else {
+        let j = &run.json;
+        println!(
+            "softcatch sim --ipc — {} at {:.0} cm through the channels under {prefix}",
+            method_name(scenario.method),
+            scenario.height * 100.0
+        );
+        for key in [
+            "final_phase",
+            "fault",
+            "safety_stop",
+            "ball_on_plate",
+            "fmax_n",
+            "loi_ns",
+            "dri",
+            "bti_ms",
+            "energy_j",
+            "impact_rel_velocity_mps",
+        ] {
+            println!("  {key:<28} {}", j[key]);
+        }
+        println!(
+            "  {:<28} {} ticks, median {:.1} µs, max {:.1} µs",
+            "controller tick", run.ticks, run.tick_us.0, run.tick_us.1
+        );
+        println!("  {:<28} {}", "logger", run.logger);
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "ipc"))]
+fn run_sim_ipc(_: &SimArgs, _: &Scenario) -> Result<(), Box<dyn std::error::Error>> {
+    Err("--ipc needs a build with the ipc feature: `cargo run --release -p softcatch-host --features ipc -- sim --ipc`".into())
+}
+
+#[cfg(feature = "ipc")]
+fn run_sim_fixture(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
+    let prefix = a.prefix.as_deref().ok_or("sim-fixture needs --prefix")?;
+    softcatch_host::sim_ipc::run_fixture(
+        &a.scenario(),
+        prefix,
+        a.stop_wrench_after,
+        std::io::stdin().lock(),
+        std::io::stdout().lock(),
+    )?;
+    Ok(())
+}
+
+#[cfg(not(feature = "ipc"))]
+fn run_sim_fixture(_: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
+    Err("sim-fixture needs a build with the ipc feature".into())
 }
 
 #[derive(Debug, clap::Args)]
@@ -320,20 +457,11 @@ impl From<MethodArg> for Method {
 }
 
 fn run_sim(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let scenario = Scenario {
-        method: a.method.into(),
-        height: a.height,
-        ball_mass: a.ball_mass,
-        ball_radius: a.ball_radius,
-        restitution: a.restitution,
-        contact_stiffness: a.contact_stiffness,
-        offset_x: a.offset_x,
-        offset_y: a.offset_y,
-        noise: a.noise,
-        seed: a.seed,
-        duration: a.duration,
-    };
+    let scenario = a.scenario();
     scenario.validate()?;
+    if a.ipc {
+        return run_sim_ipc(a, &scenario);
+    }
     let config = catcher_config(a.config.as_deref())?;
     let model = load_model(a.model.as_deref())?;
     let run = simulate(&scenario, &config, Some(model))?;
@@ -663,6 +791,12 @@ fn main() -> ExitCode {
         Command::Sim(args) => {
             if let Err(e) = run_sim(&args) {
                 eprintln!("softcatch sim: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        Command::SimFixture(args) => {
+            if let Err(e) = run_sim_fixture(&args) {
+                eprintln!("softcatch sim-fixture: {e}");
                 return ExitCode::FAILURE;
             }
         }

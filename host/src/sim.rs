@@ -391,34 +391,62 @@ fn opt(v: Option<f64>) -> serde_json::Value {
         .map_or(serde_json::Value::Null, serde_json::Value::from)
 }
 
+/// The fixture-side fields of a run's JSON: the metrics of `m` for `scenario`.
+pub fn metrics_json(
+    scenario: &Scenario,
+    m: &Metrics,
+) -> serde_json::Map<String, serde_json::Value> {
+    let v = serde_json::json!({
+        "method": method_name(scenario.method),
+        "height_m": scenario.height,
+        "safety_stop": m.safety_stop.is_some(),
+        "safety_reason": m.safety_stop.map(|r| format!("{r}")),
+        "ball_on_plate": m.ball_on_plate,
+        "loi_ns": opt(m.loi),
+        "dri": opt(m.dri),
+        "bti_ms": opt(m.bti.map(|b| b * 1e3)),
+        "bti_contact_ms": opt(m.bti_contact.map(|b| b * 1e3)),
+        "energy_j": opt(m.energy),
+        "fmax_n": m.f_max,
+        "impact_rel_velocity_mps": opt(m.impact_relative_velocity),
+        "peak_norm_torque": m.peak_normalised_torque.to_vec(),
+        "settle_time_s": opt(m.settling_time),
+        "impact_time_s": opt(m.impact_time),
+    });
+    match v {
+        serde_json::Value::Object(map) => map,
+        _ => serde_json::Map::new(),
+    }
+}
+
 impl SimRun {
     /// The run as one JSON object (the fields of `softcatch sim --json`).
     pub fn to_json(&self) -> serde_json::Value {
-        let m = &self.metrics;
-        serde_json::json!({
-            "method": method_name(self.scenario.method),
-            "height_m": self.scenario.height,
-            "safety_stop": m.safety_stop.is_some(),
-            "safety_reason": m.safety_stop.map(|r| format!("{r}")),
-            "ball_on_plate": m.ball_on_plate,
-            "final_phase": format!("{:?}", self.final_phase),
-            "fault": self.fault.map(|s| format!("{s:?}")),
-            "loi_ns": opt(m.loi),
-            "dri": opt(m.dri),
-            "bti_ms": opt(m.bti.map(|b| b * 1e3)),
-            "bti_contact_ms": opt(m.bti_contact.map(|b| b * 1e3)),
-            "energy_j": opt(m.energy),
-            "fmax_n": m.f_max,
-            "impact_rel_velocity_mps": opt(m.impact_relative_velocity),
-            "predicted_rel_velocity_mps": opt(self.predicted_relative_velocity),
-            "impact_forecast_worst_ratio": opt(self.impact_forecast.map(|f| f.0)),
-            "peak_norm_torque": m.peak_normalised_torque.to_vec(),
-            "settle_time_s": opt(m.settling_time),
-            "impact_time_s": opt(m.impact_time),
-            "contact_declared_s": opt(self.contact_time),
-            "hold_s": opt(self.hold_time),
-            "wall_time_s": self.wall_time,
-        })
+        let mut map = metrics_json(&self.scenario, &self.metrics);
+        for (k, v) in [
+            (
+                "final_phase",
+                serde_json::json!(format!("{:?}", self.final_phase)),
+            ),
+            (
+                "fault",
+                serde_json::json!(self.fault.map(|s| format!("{s:?}"))),
+            ),
+            (
+                "predicted_rel_velocity_mps",
+                opt(self.predicted_relative_velocity),
+            ),
+            (
+                "impact_forecast_worst_ratio",
+                opt(self.impact_forecast.map(|f| f.0)),
+            ),
+            ("contact_declared_s", opt(self.contact_time)),
+            ("hold_s", opt(self.hold_time)),
+            ("wall_time_s", serde_json::json!(self.wall_time)),
+        ] {
+            map.insert(k.to_owned(), v);
+        }
+        serde_json::Value::Object(map)
     }
 
     /// A readable table of the metrics.
