@@ -22,15 +22,26 @@
 //!   so a subscriber can sleep in [`Subscriber::wait`] instead of spinning (spinning on two
 //!   shared cores loses samples), and silence longer than the channel's
 //!   [`ChannelSpec::deadline`] reports a publisher that died or stalled.
+//! - **A watchdog over several channels** ([`Watchdog`], [`Watch`]): one iceoryx2 WaitSet
+//!   with each channel's event attached under its deadline, so a supervisor sleeps in one
+//!   call and learns which channels have new data and which went silent, by name. The
+//!   control loop itself never waits: it polls [`Subscriber::latest`] and judges staleness by
+//!   the stamps.
+//! - **Quiet by default** ([`init_logging`]): command-line tools and tests call it before
+//!   the first node so iceoryx2's start-up warnings do not bury their output.
 
 use core::fmt;
 use core::time::Duration;
 use std::format;
 use std::string::{String, ToString};
+use std::vec::Vec;
 
 use iceoryx2::port::update_connections::UpdateConnections;
 pub use iceoryx2::prelude::ZeroCopySend;
-use iceoryx2::prelude::{NodeBuilder, NodeName, ServiceName, SignalHandlingMode, ipc};
+use iceoryx2::prelude::{
+    CallbackProgression, LogLevel, NodeBuilder, NodeName, ServiceName, SignalHandlingMode, WaitSet,
+    WaitSetBuilder, WaitSetGuard, ipc,
+};
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::{
@@ -69,6 +80,19 @@ mod zero_copy {
 
 /// The service name prefix of the production channels.
 pub const DEFAULT_PREFIX: &str = "softcatch";
+
+/// Sets iceoryx2's log level for a command-line tool or test: the `IOX2_LOG_LEVEL`
+/// environment variable (`trace`, `debug`, `info`, `warn`, `error`, `fatal`) if set, else
+/// `error`.
+///
+/// iceoryx2 logs at `info` by default and warns on every start without a config file ("No
+/// config file was loaded"), which is how softcatch runs; that warning is at `warn`, so
+/// only `error` keeps the output readable. Call it before the first [`Channels::new`]: the
+/// warning is printed when the first node loads the configuration. The level is
+/// process-wide; libraries leave it alone, which is why [`Channels::new`] does not call this.
+pub fn init_logging() {
+    iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
+}
 
 /// The settings of one channel, fixed at service creation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -345,15 +369,30 @@ impl<T: Message + ZeroCopySend> Publisher<T> {
     /// Sends `message` with the next sequence number (its stamp is the caller's), wakes the
     /// waiting subscribers and returns that number. Never blocks: a full subscriber loses its
     /// oldest sample.
-    pub fn publish(&mut self, mut message: T) -> Result<u64, IpcError> {
+    pub fn publish(&mut self, message: T) -> Result<u64, IpcError> {
+        let sequence = self.send(message)?;
+        self.notify()?;
+        Ok(sequence)
+    }
+
+    /// Sends `message` like [`Self::publish`] but wakes no one: subscribers that poll see it,
+    /// sleeping ones and [`Watch`]es do not until the next [`Self::notify`]. For a publisher
+    /// whose readers all poll, or one that sends a burst and notifies once.
+    pub fn send(&mut self, mut message: T) -> Result<u64, IpcError> {
         let sequence = self.sequence + 1;
         message.header_mut().sequence = sequence;
         self.inner
             .send_copy(message)
             .map_err(|e| failed("send")(&e))?;
         self.sequence = sequence;
-        self.notifier.notify().map_err(|e| failed("notify")(&e))?;
         Ok(sequence)
+    }
+
+    /// Wakes the subscribers waiting on this channel. A system call (a datagram per waiting
+    /// listener) unless every listener still has an earlier notification pending.
+    pub fn notify(&self) -> Result<(), IpcError> {
+        self.notifier.notify().map_err(|e| failed("notify")(&e))?;
+        Ok(())
     }
 
     /// The sequence number of the last message sent (0 before the first).
@@ -444,6 +483,202 @@ pub enum Wake {
     /// Nothing within the timeout: with the channel's deadline, the publisher is gone or
     /// stalled and the consumer must go to its safe behaviour.
     Silent,
+}
+
+/// The channels one [`Watchdog`] can watch: the report keeps one bit per channel.
+pub const MAX_WATCHED: usize = 64;
+
+/// A channel added to a [`Watchdog`], for reading a [`WatchReport`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct WatchId(u8);
+
+/// A watchdog over several channels: an iceoryx2 WaitSet with each channel's event attached
+/// under the channel's [`ChannelSpec::deadline`].
+///
+/// It has listeners of its own on the channels' event services (one slot of each channel's
+/// `max_subscribers`), so the subscribers stay free for `&mut` use beside it. Add channels
+/// with [`Self::watch`], then [`Self::arm`] it and [`Watch::wait`]. Waking allocates inside
+/// iceoryx2: this is for a supervising thread, not for the 1 kHz loop.
+pub struct Watchdog {
+    waitset: WaitSet<ipc::Service>,
+    watched: Vec<Watched>,
+}
+
+struct Watched {
+    name: String,
+    deadline: Option<Duration>,
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+}
+
+impl fmt::Debug for Watchdog {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut list = f.debug_map();
+        for w in &self.watched {
+            list.entry(&w.name, &w.deadline);
+        }
+        list.finish()
+    }
+}
+
+impl Watchdog {
+    /// An empty watchdog. The WaitSet installs no signal handlers, as for the nodes.
+    pub fn new() -> Result<Self, IpcError> {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| failed("create waitset")(&e))?;
+        Ok(Self {
+            waitset,
+            watched: Vec::new(),
+        })
+    }
+
+    /// Watches `channel` for new data and, if it has a deadline, for silence longer than it.
+    pub fn watch<T: Message + ZeroCopySend>(
+        &mut self,
+        channel: &Channel<T>,
+    ) -> Result<WatchId, IpcError> {
+        let index = self.watched.len();
+        if index >= MAX_WATCHED {
+            return Err(IpcError {
+                action: format!("watch {}", channel.name),
+                detail: format!("a watchdog watches at most {MAX_WATCHED} channels"),
+            });
+        }
+        let listener = channel
+            .event
+            .listener_builder()
+            .create()
+            .map_err(|e| failed(format!("create listener on {}", channel.name))(&e))?;
+        self.watched.push(Watched {
+            name: channel.name.clone(),
+            deadline: channel.spec.deadline,
+            listener,
+        });
+        Ok(WatchId(index as u8))
+    }
+
+    /// The full service name of a watched channel.
+    pub fn name(&self, id: WatchId) -> Option<&str> {
+        self.watched.get(usize::from(id.0)).map(|w| w.name.as_str())
+    }
+
+    /// Attaches every watched channel to the WaitSet; each deadline starts now.
+    pub fn arm(&self) -> Result<Watch<'_>, IpcError> {
+        let mut guards = Vec::with_capacity(self.watched.len());
+        for w in &self.watched {
+            let guard = match w.deadline {
+                Some(deadline) => self.waitset.attach_deadline(&w.listener, deadline),
+                None => self.waitset.attach_notification(&w.listener),
+            }
+            .map_err(|e| failed(format!("attach {} to the waitset", w.name))(&e))?;
+            guards.push(guard);
+        }
+        Ok(Watch {
+            watchdog: self,
+            guards,
+        })
+    }
+}
+
+/// An armed [`Watchdog`]: its channels are attached and their deadlines run.
+pub struct Watch<'w> {
+    watchdog: &'w Watchdog,
+    guards: Vec<WaitSetGuard<'w, 'w, ipc::Service>>,
+}
+
+impl fmt::Debug for Watch<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_tuple("Watch").field(self.watchdog).finish()
+    }
+}
+
+impl Watch<'_> {
+    /// Sleeps until a watched channel is notified, a deadline passes or `timeout` passes, and
+    /// says which. Notifications are consumed; the messages stay queued for the subscribers.
+    /// A deadline is reported again each further deadline of silence. An empty report means
+    /// `timeout` passed (or a signal interrupted the wait) with neither.
+    pub fn wait(&mut self, timeout: Duration) -> Result<WatchReport, IpcError> {
+        let mut report = WatchReport::default();
+        let mut consume_failed = None;
+        let watched = &self.watchdog.watched;
+        let guards = &self.guards;
+        self.watchdog
+            .waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    for (bit, (guard, w)) in guards.iter().zip(watched).enumerate() {
+                        if id.has_event_from(guard) {
+                            // Unconsumed, the listener stays readable and the WaitSet spins.
+                            if let Err(e) = w.listener.try_wait(|_| {}) {
+                                consume_failed = Some(failed(format!(
+                                    "take the notifications of {}",
+                                    w.name
+                                ))(&e));
+                            }
+                            report.notified |= 1 << bit;
+                        } else if id.has_missed_deadline(guard) {
+                            report.missed |= 1 << bit;
+                        }
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .map_err(|e| failed("wait on the watchdog")(&e))?;
+        match consume_failed {
+            Some(e) => Err(e),
+            None => Ok(report),
+        }
+    }
+
+    /// The names of the channels `report` says missed their deadline.
+    pub fn missed<'a>(&'a self, report: &'a WatchReport) -> impl Iterator<Item = &'a str> + 'a {
+        self.names(report.missed)
+    }
+
+    /// The names of the channels `report` says were notified.
+    pub fn notified<'a>(&'a self, report: &'a WatchReport) -> impl Iterator<Item = &'a str> + 'a {
+        self.names(report.notified)
+    }
+
+    fn names(&self, bits: u64) -> impl Iterator<Item = &str> + '_ {
+        self.watchdog
+            .watched
+            .iter()
+            .enumerate()
+            .filter(move |(bit, _)| bits & (1 << bit) != 0)
+            .map(|(_, w)| w.name.as_str())
+    }
+}
+
+/// What one [`Watch::wait`] saw, per channel.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WatchReport {
+    notified: u64,
+    missed: u64,
+}
+
+impl WatchReport {
+    /// The channel's publisher notified: new data is queued.
+    pub fn notified(&self, id: WatchId) -> bool {
+        self.notified & (1 << id.0) != 0
+    }
+
+    /// The channel was silent for longer than its deadline: its publisher is gone or stalled.
+    pub fn missed(&self, id: WatchId) -> bool {
+        self.missed & (1 << id.0) != 0
+    }
+
+    /// Some channel missed its deadline.
+    pub fn any_missed(&self) -> bool {
+        self.missed != 0
+    }
+
+    /// Neither data nor a missed deadline: the wait timed out.
+    pub fn is_empty(&self) -> bool {
+        self.notified == 0 && self.missed == 0
+    }
 }
 
 /// A prefix no other test, test run or process uses: `softcatch-test/<pid>-<n>-<ns>`, so

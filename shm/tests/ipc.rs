@@ -8,7 +8,7 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use softcatch_shm::ipc::{
-    self, Channels, Subscriber, Wake, test_messages as tm, unique_test_prefix,
+    self, Channels, Subscriber, Wake, Watchdog, test_messages as tm, unique_test_prefix,
 };
 use softcatch_shm::{
     ControllerLog, HostStatus, Message, ObjectObservation, ReleaseTrigger, WrenchSample,
@@ -142,6 +142,7 @@ fn subscribe_all(channels: &Channels) -> Subscribers {
 
 #[test]
 fn every_message_type_round_trips_across_processes() {
+    ipc::init_logging();
     const COUNT: u64 = 6;
     let prefix = unique_test_prefix();
     let channels = Channels::new(&prefix, "round-trip-test").expect("node");
@@ -169,6 +170,7 @@ fn every_message_type_round_trips_across_processes() {
 
 #[test]
 fn subscribers_that_start_late_get_the_history_then_new_messages() {
+    ipc::init_logging();
     const COUNT: u64 = 4;
     let prefix = unique_test_prefix();
     let mut peer = Peer::start(&prefix, COUNT);
@@ -219,6 +221,7 @@ fn subscribers_that_start_late_get_the_history_then_new_messages() {
 
 #[test]
 fn a_second_publisher_is_refused() {
+    ipc::init_logging();
     let prefix = unique_test_prefix();
     let channels = Channels::new(&prefix, "one-publisher-test").expect("node");
     let wrench = channels.wrench().expect("wrench channel");
@@ -229,6 +232,7 @@ fn a_second_publisher_is_refused() {
 
 #[test]
 fn a_full_subscriber_loses_the_oldest_and_counts_the_gap() {
+    ipc::init_logging();
     let prefix = unique_test_prefix();
     let channels = Channels::new(&prefix, "overflow-test").expect("node");
     let status = channels.host_status().expect("status channel");
@@ -257,6 +261,7 @@ fn a_full_subscriber_loses_the_oldest_and_counts_the_gap() {
 
 #[test]
 fn a_killed_publisher_is_detected_within_the_deadline_and_a_new_one_is_admitted() {
+    ipc::init_logging();
     let prefix = unique_test_prefix();
     let mut peer = Peer::start(&prefix, 0);
     let channels = Channels::new(&prefix, "watchdog-test").expect("node");
@@ -325,6 +330,7 @@ fn a_killed_publisher_is_detected_within_the_deadline_and_a_new_one_is_admitted(
 
 #[test]
 fn latest_takes_the_freshest_and_drops_the_rest() {
+    ipc::init_logging();
     let prefix = unique_test_prefix();
     let channels = Channels::new(&prefix, "latest-test").expect("node");
     let object = channels.object().expect("object channel");
@@ -354,66 +360,107 @@ fn latest_takes_the_freshest_and_drops_the_rest() {
     assert_eq!(subscriber.lost(), 0, "skipping with `latest` is not a loss");
 }
 
-/// One-way latency with event wake-up at 1 kHz, as half the round trip through an echoing
-/// process (both ends sleep on the channel's event). Timing on a shared machine varies, so
-/// this is run by hand (`--ignored --nocapture`) and reports; it fails only if an echo is lost.
 #[test]
-#[ignore = "timing report; run by hand"]
-fn latency_with_event_wake_up_at_1_khz() {
-    const PINGS: usize = 2000;
-    let (ping, pong) = (unique_test_prefix(), unique_test_prefix());
-    let channels_out = Channels::new(&ping, "latency-ping").expect("node");
-    let channels_in = Channels::new(&pong, "latency-pong").expect("node");
-    let (out, back) = (
-        channels_out.wrench().expect("ping channel"),
-        channels_in.wrench().expect("pong channel"),
+fn a_watchdog_names_the_channel_of_a_killed_publisher_and_hears_its_successor() {
+    ipc::init_logging();
+    let prefix = unique_test_prefix();
+    let mut peer = Peer::start(&prefix, 0);
+    let channels = Channels::new(&prefix, "watchdog-set-test").expect("node");
+    let (wrench, object) = (
+        channels.wrench().expect("wrench channel"),
+        channels.object().expect("object channel"),
     );
-    let mut publisher = out.publisher().expect("publisher");
-    let mut subscriber = back.subscriber().expect("subscriber");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_softcatch-shm-peer"))
-        .args(["echo", &ping, &pong, &PINGS.to_string()])
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("start the echo peer");
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().expect("stdout is piped"))
-        .read_line(&mut line)
-        .expect("read the peer");
-    assert_eq!(line.trim(), "echoing");
+    let mut wrench_in = wrench.subscriber().expect("wrench subscriber");
+    let mut object_in = object.subscriber().expect("object subscriber");
+    let mut watchdog = Watchdog::new().expect("watchdog");
+    let w = watchdog.watch(&wrench).expect("watch wrench");
+    let o = watchdog.watch(&object).expect("watch object");
+    assert_eq!(watchdog.name(w), Some(wrench.name()));
+    let deadline = ipc::WRENCH.deadline.expect("wrench deadline");
+    // Armed once the stream runs, so start-up is not mistaken for a stall.
+    peer.command("stream 1000000", "streaming 1000000");
+    let mut watch = watchdog.arm().expect("arm");
 
-    let mut one_way = Vec::with_capacity(PINGS);
-    let mut publish_time = Vec::with_capacity(PINGS);
-    let mut next = Instant::now();
-    for i in 0..PINGS {
-        next += Duration::from_millis(1);
-        std::thread::sleep(next.saturating_duration_since(Instant::now()));
-        let sent = Instant::now();
-        publisher.publish(tm::wrench(i as u64)).expect("publish");
-        publish_time.push(sent.elapsed());
-        loop {
-            assert_eq!(
-                subscriber.wait(Duration::from_millis(100)).expect("wait"),
-                Wake::Notified,
-                "echo {i} lost"
-            );
-            if subscriber.receive().expect("receive").is_some() {
-                break;
+    let (mut wrench_seen, mut object_seen, mut waits) = (0, 0, 0);
+    let mut last_wrench = Instant::now();
+    let streaming = Instant::now();
+    while streaming.elapsed() < Duration::from_millis(300) {
+        let report = watch.wait(Duration::from_millis(100)).expect("wait");
+        waits += 1;
+        let missed: Vec<_> = watch.missed(&report).collect();
+        assert!(missed.is_empty(), "{missed:?} missed while publishing");
+        if report.notified(w) {
+            last_wrench = Instant::now();
+            while wrench_in.latest().expect("receive").is_some() {
+                wrench_seen += 1;
             }
         }
-        one_way.push(sent.elapsed() / 2);
+        if report.notified(o) {
+            while object_in.latest().expect("receive").is_some() {
+                object_seen += 1;
+            }
+        }
     }
-    assert!(child.wait().expect("wait for the peer").success());
-    let report = |name: &str, v: &mut Vec<Duration>| {
-        v.sort();
-        let at = |q: f64| v[((v.len() - 1) as f64 * q) as usize];
-        println!(
-            "{name}: median {:?}, p99 {:?}, worst {:?} over {}",
-            at(0.5),
-            at(0.99),
-            at(1.0),
-            v.len()
+    assert!(
+        wrench_seen > 50 && object_seen > 50,
+        "{wrench_seen} wrench, {object_seen} object"
+    );
+
+    peer.kill();
+    let killed = Instant::now();
+    let (report, detected) = loop {
+        let report = watch.wait(Duration::from_millis(100)).expect("wait");
+        if report.notified(w) {
+            last_wrench = Instant::now();
+            while wrench_in.latest().expect("receive").is_some() {}
+        }
+        if report.missed(w) {
+            break (report, Instant::now());
+        }
+        assert!(
+            killed.elapsed() < Duration::from_secs(2),
+            "no miss reported"
         );
     };
-    report("one-way latency (round trip / 2)", &mut one_way);
-    report("publish (send + notify)", &mut publish_time);
+    let silence = detected - last_wrench;
+    println!(
+        "watchdog: wrench deadline ({deadline:?}) missed {silence:?} after the last wrench \
+         wake-up, {:?} after the kill; {waits} waits while streaming",
+        detected - killed
+    );
+    assert_eq!(watch.missed(&report).collect::<Vec<_>>(), [wrench.name()]);
+    assert!(
+        silence + Duration::from_millis(1) >= deadline,
+        "early: {silence:?}"
+    );
+    assert!(silence <= Duration::from_millis(100), "late: {silence:?}");
+    let object_deadline = ipc::OBJECT.deadline.expect("object deadline");
+    while !watch
+        .wait(Duration::from_millis(100))
+        .expect("wait")
+        .missed(o)
+    {
+        assert!(
+            killed.elapsed() < object_deadline + Duration::from_secs(1),
+            "object silence not reported"
+        );
+    }
+
+    // A new publisher process: its node's start removes the dead one's, which held each
+    // channel's one publisher and notifier slot.
+    let peer = Peer::start(&prefix, 1);
+    let restarted = Instant::now();
+    while !watch
+        .wait(Duration::from_millis(100))
+        .expect("wait")
+        .notified(w)
+    {
+        assert!(
+            restarted.elapsed() < Duration::from_secs(2),
+            "successor not heard"
+        );
+    }
+    let sample = receive(&mut wrench_in, 1);
+    assert_eq!(sample.first().map(|m| m.header.sequence), Some(1));
+    peer.finish();
 }

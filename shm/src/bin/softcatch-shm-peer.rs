@@ -132,6 +132,7 @@ fn echo(from: &str, to: &str, count: u64) -> Result<(), IpcError> {
 }
 
 fn main() -> std::process::ExitCode {
+    ipc::init_logging();
     let args: Vec<String> = std::env::args().collect();
     let arg = |i: usize| args.get(i).map(String::as_str);
     let count = |i: usize| arg(i).and_then(|c| c.parse::<u64>().ok());
