@@ -475,6 +475,32 @@ impl<T: Message + ZeroCopySend> Subscriber<T> {
     }
 }
 
+/// Republishes each message `subscriber` receives on `publisher`, sleeping on the channel's
+/// event between them, until `count` were echoed; fails if nothing arrives for `patience`.
+/// The far end of a round-trip latency measurement (`softcatch-shm-peer echo`, the
+/// `ipc-bench` example).
+pub fn echo<T: Message + ZeroCopySend>(
+    subscriber: &mut Subscriber<T>,
+    publisher: &mut Publisher<T>,
+    count: u64,
+    patience: Duration,
+) -> Result<(), IpcError> {
+    let mut echoed = 0;
+    while echoed < count {
+        if subscriber.wait(patience)? == Wake::Silent {
+            return Err(IpcError {
+                action: "echo".to_string(),
+                detail: format!("nothing for {patience:?} after {echoed} of {count}"),
+            });
+        }
+        while let Some(message) = subscriber.receive()? {
+            publisher.publish(message)?;
+            echoed += 1;
+        }
+    }
+    Ok(())
+}
+
 /// Why [`Subscriber::wait`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
@@ -798,6 +824,7 @@ mod tests {
 
     #[test]
     fn a_channel_of_another_type_or_with_larger_settings_is_refused() {
+        init_logging();
         let channels = Channels::new(&unique_test_prefix(), "refusal-test").expect("node");
         let _wrench = channels.wrench().expect("wrench channel");
         let other_type = channels.open::<HostStatus>(WRENCH);

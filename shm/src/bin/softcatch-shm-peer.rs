@@ -120,15 +120,12 @@ fn echo(from: &str, to: &str, count: u64) -> Result<(), IpcError> {
     let mut subscriber = inbound.subscriber()?;
     let mut publisher = outbound.publisher()?;
     say("echoing");
-    let mut echoed = 0;
-    while echoed < count {
-        subscriber.wait(Duration::from_secs(5))?;
-        while let Some(sample) = subscriber.receive()? {
-            publisher.publish(sample)?;
-            echoed += 1;
-        }
-    }
-    Ok(())
+    ipc::echo(
+        &mut subscriber,
+        &mut publisher,
+        count,
+        Duration::from_secs(5),
+    )
 }
 
 fn main() -> std::process::ExitCode {
