@@ -787,6 +787,9 @@ fn run_netft(a: &NetftArgs) -> Result<(), Box<dyn std::error::Error>> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // iceoryx2 is quiet unless IOX2_LOG_LEVEL asks otherwise (before the first node).
+    #[cfg(feature = "ipc")]
+    softcatch_shm::ipc::init_logging();
     match cli.command {
         Command::Sim(args) => {
             if let Err(e) = run_sim(&args) {

@@ -25,6 +25,8 @@ fn a_ten_second_run_at_1_khz_has_every_tick() {
     stdout.read_line(&mut line).unwrap();
     assert!(line.starts_with("logging "), "{line}");
 
+    softcatch_shm::ipc::init_logging();
+
     let channels = Channels::new(&prefix, "logger-test").unwrap();
     let mut publisher = channels.controller_log().unwrap().publisher().unwrap();
     let n = 10_000u64;

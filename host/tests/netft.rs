@@ -552,6 +552,7 @@ fn the_cli_refuses_bad_counts_by_flag_name() {
 fn the_cli_publishes_every_sample_on_the_wrench_channel() {
     use softcatch_shm::ipc::{Channels, unique_test_prefix};
     let prefix = unique_test_prefix();
+    softcatch_shm::ipc::init_logging();
     let channels = Channels::new(&prefix, "netft-test").unwrap();
     let wrench = channels.wrench().unwrap();
     let mut subscriber = wrench.subscriber().unwrap();
