@@ -791,50 +791,29 @@ fn main() -> ExitCode {
     #[cfg(feature = "ipc")]
     softcatch_shm::ipc::init_logging();
     match cli.command {
-        Command::Sim(args) => {
-            if let Err(e) = run_sim(&args) {
-                eprintln!("softcatch sim: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-        Command::SimFixture(args) => {
-            if let Err(e) = run_sim_fixture(&args) {
-                eprintln!("softcatch sim-fixture: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
+        Command::Sim(args) => failed("sim", run_sim(&args)),
+        Command::SimFixture(args) => failed("sim-fixture", run_sim_fixture(&args)),
         Command::Experiment {
             out,
             json,
             config,
             model,
             no_plots,
-        } => {
-            if let Err(e) =
-                run_experiment(&out, json, config.as_deref(), model.as_deref(), !no_plots)
-            {
-                eprintln!("softcatch experiment: {e}");
-                return ExitCode::FAILURE;
-            }
+        } => failed(
+            "experiment",
+            run_experiment(&out, json, config.as_deref(), model.as_deref(), !no_plots),
+        ),
+        Command::Sweep(args) => failed("sweep", run_sweep(&args)),
+        Command::Limits { robot } => {
+            print_limits(RobotLimits::for_model(robot.into()));
+            ExitCode::SUCCESS
         }
-        Command::Sweep(args) => {
-            if let Err(e) = run_sweep(&args) {
-                eprintln!("softcatch sweep: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-        Command::Limits { robot } => print_limits(RobotLimits::for_model(robot.into())),
         Command::Learn {
             demos,
             out,
             rate_hz,
             plot,
-        } => {
-            if let Err(e) = run_learn(&demos, &out, rate_hz, plot.as_deref()) {
-                eprintln!("softcatch learn: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
+        } => failed("learn", run_learn(&demos, &out, rate_hz, plot.as_deref())),
         Command::ImportMotive {
             markers,
             emg,
@@ -842,24 +821,22 @@ fn main() -> ExitCode {
             axes,
             max_gap,
             out,
-        } => {
-            if let Err(e) = run_import(&markers, &emg, &map, &axes, max_gap, &out) {
-                eprintln!("softcatch import-motive: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-        Command::Netft(args) => {
-            if let Err(e) = run_netft(&args) {
-                eprintln!("softcatch netft: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-        Command::Log(args) => {
-            if let Err(e) = run_log(&args) {
-                eprintln!("softcatch log: {e}");
-                return ExitCode::FAILURE;
-            }
+        } => failed(
+            "import-motive",
+            run_import(&markers, &emg, &map, &axes, max_gap, &out),
+        ),
+        Command::Netft(args) => failed("netft", run_netft(&args)),
+        Command::Log(args) => failed("log", run_log(&args)),
+    }
+}
+
+/// The exit code of a subcommand's result; an error is printed as `softcatch NAME: error`.
+fn failed(name: &str, result: Result<(), Box<dyn std::error::Error>>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("softcatch {name}: {e}");
+            ExitCode::FAILURE
         }
     }
-    ExitCode::SUCCESS
 }

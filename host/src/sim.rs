@@ -250,6 +250,25 @@ impl Scenario {
     }
 }
 
+/// The catcher for `scenario` on `plant`: `config` told about the object and plate
+/// ([`Scenario::catcher_config`]); the model is dropped for `FpIc`, which needs none.
+pub fn build_catcher(
+    scenario: &Scenario,
+    config: &CatcherConfig,
+    plant: &PlantConfig,
+    model: Option<Model>,
+) -> Result<Box<Catcher>, SimError> {
+    let config = scenario.catcher_config(config, plant);
+    let model = if scenario.method == Method::FpIc {
+        None
+    } else {
+        model
+    };
+    Ok(Box::new(
+        Catcher::new(config, model).map_err(SimError::Catcher)?,
+    ))
+}
+
 /// Runs one catch. `model` may be `None` for `FpIc`.
 pub fn simulate(
     scenario: &Scenario,
@@ -257,13 +276,7 @@ pub fn simulate(
     model: Option<Model>,
 ) -> Result<SimRun, SimError> {
     let plant_config = scenario.plant_config()?;
-    let config = scenario.catcher_config(config, &plant_config);
-    let model = if scenario.method == Method::FpIc {
-        None
-    } else {
-        model
-    };
-    let mut catcher = Box::new(Catcher::new(config, model).map_err(SimError::Catcher)?);
+    let mut catcher = build_catcher(scenario, config, &plant_config, model)?;
     let mut plant =
         Plant::new(plant_config).map_err(|e| SimError::Scenario(format!("fixture: {e}")))?;
     let release = plant_config.ball0.position;

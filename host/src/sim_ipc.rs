@@ -29,8 +29,7 @@ use std::time::Instant;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use softcatch_core::catcher::{
-    Catcher, CatcherConfig, LogRecord, Method, ObjectObservation, Phase, Status, TickInput,
-    TickOutput,
+    CatcherConfig, LogRecord, ObjectObservation, Phase, Status, TickInput, TickOutput,
 };
 use softcatch_core::plan::PlanStatus;
 use softcatch_core::predict::{Ballistic, GRAVITY};
@@ -40,7 +39,7 @@ use softcatch_fixtures::{Plant, RunStatus};
 use softcatch_shm::ipc::Channels;
 use softcatch_shm::{ControllerLog, Header, ObservationSource, WrenchSample};
 
-use crate::sim::{Model, Scenario, SimError, metrics_json};
+use crate::sim::{Model, Scenario, SimError, build_catcher, metrics_json};
 
 /// Values in one robot-state frame.
 pub const STATE_VALUES: usize = 1 + 7 * 3 + 3 + 4 + 42 + 49 + 7;
@@ -278,13 +277,7 @@ pub fn run_controller(
     log_path: &Path,
 ) -> Result<IpcRun, SimError> {
     let plant_config = scenario.plant_config()?;
-    let config = scenario.catcher_config(config, &plant_config);
-    let model = if scenario.method == Method::FpIc {
-        None
-    } else {
-        model
-    };
-    let mut catcher = Box::new(Catcher::new(config, model).map_err(SimError::Catcher)?);
+    let mut catcher = build_catcher(scenario, config, &plant_config, model)?;
     let channels = Channels::new(prefix, "softcatch-sim-controller").map_err(ipc_err)?;
     let wrench_channel = channels.wrench().map_err(ipc_err)?;
     let object_channel = channels.object().map_err(ipc_err)?;
