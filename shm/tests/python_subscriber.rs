@@ -49,6 +49,7 @@ fn round_trip(
 ) -> Option<Vec<serde_json::Value>> {
     let python = python()?;
     let prefix = unique_test_prefix();
+    softcatch_shm::ipc::init_logging();
     let channels = Channels::new(&prefix, "python-test").unwrap();
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python/subscribe.py");
     // The service must exist before the script opens it (it never creates one): open it here.
