@@ -364,10 +364,28 @@ pub trait Clock {
     fn now_ns(&self) -> u64;
 }
 
+/// The kernel's CLOCK_MONOTONIC, ns: the clock of the shared-memory messages' stamps
+/// ([`softcatch_shm::Header::stamp_ns`]), the same in every process of the machine, so a
+/// consumer in another process computes a sample's age with its own reading of it. The
+/// default clock of [`NetFtClient::connect`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MonotonicClock;
+
+impl Clock for MonotonicClock {
+    fn now_ns(&self) -> u64 {
+        let t = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
+        let ns = u64::try_from(t.tv_sec)
+            .unwrap_or(0)
+            .saturating_mul(1_000_000_000)
+            .saturating_add(u64::try_from(t.tv_nsec).unwrap_or(0));
+        ns.max(1)
+    }
+}
+
 /// ns since the clock was made (from 1), from [`Instant`], which is CLOCK_MONOTONIC on Linux.
 ///
-/// Its origin is this clock's creation, not the kernel's: stamps compare within the bridge's
-/// process only; softcatch-shm has no CLOCK_MONOTONIC helper yet for cross-process stamps.
+/// Its origin is this clock's creation, not the kernel's: stamps compare within one process
+/// only (use [`MonotonicClock`] for the channels).
 #[derive(Debug, Clone, Copy)]
 pub struct EpochClock {
     epoch: Instant,
@@ -430,7 +448,7 @@ const RECEIVE_BUFFER: usize = 2 * RECORD_LEN;
 /// `ConnectionRefused` (an ICMP "port unreachable" from a host without an RDT server) is
 /// returned once; the client stays usable.
 #[derive(Debug)]
-pub struct NetFtClient<C: Clock = EpochClock> {
+pub struct NetFtClient<C: Clock = MonotonicClock> {
     socket: UdpSocket,
     blocking: bool,
     settings: NetFtSettings,
@@ -442,10 +460,11 @@ pub struct NetFtClient<C: Clock = EpochClock> {
     last: Option<WrenchSample>,
 }
 
-impl NetFtClient<EpochClock> {
-    /// A client of the box at `settings.address`, stamping with an [`EpochClock`].
+impl NetFtClient<MonotonicClock> {
+    /// A client of the box at `settings.address`, stamping with CLOCK_MONOTONIC
+    /// ([`MonotonicClock`]).
     pub fn connect(settings: NetFtSettings) -> Result<Self, NetFtError> {
-        Self::with_clock(settings, EpochClock::new())
+        Self::with_clock(settings, MonotonicClock)
     }
 }
 
