@@ -404,6 +404,15 @@ impl ObjectObservation {
         })?;
         Ok(Self { ballistic, time })
     }
+
+    /// The same flight with its epoch moved to `time`: what a perfect tracker would report
+    /// then. `None` if the propagated state is not finite.
+    pub fn at(&self, time: f64) -> Option<Self> {
+        let state = self.ballistic.state_at(time - self.time);
+        let ballistic =
+            Ballistic::new(state.position, state.velocity, self.ballistic.gravity()).ok()?;
+        Some(Self { ballistic, time })
+    }
 }
 
 /// One tick's inputs.
@@ -686,7 +695,7 @@ impl Catcher {
             [0.0; 3]
         };
         let mut flags = 0;
-        if matches!(self.phase, Phase::PostCatch | Phase::Hold) || self.contact.is_some() {
+        if self.contact.is_some() {
             flags |= log_flags::CONTACT;
         }
         if control.torque_saturated {

@@ -209,12 +209,7 @@ fn run_sim_ipc(a: &SimArgs, scenario: &Scenario) -> Result<(), Box<dyn std::erro
     let log_path = a
         .out
         .join(format!("{}_ipc_log.csv", method_name(scenario.method)));
-    let m = match a.method {
-        MethodArg::FpIc => "fp-ic",
-        MethodArg::VmIc => "vm-ic",
-        MethodArg::VmVic => "vm-vic",
-    };
-    let mut args: Vec<String> = vec!["--method".into(), m.into()];
+    let mut args: Vec<String> = vec!["--method".into(), method_name(scenario.method).into()];
     for (flag, v) in [
         ("--height", a.height),
         ("--ball-mass", a.ball_mass),

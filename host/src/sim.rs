@@ -279,7 +279,8 @@ pub fn simulate(
     let mut catcher = build_catcher(scenario, config, &plant_config, model)?;
     let mut plant =
         Plant::new(plant_config).map_err(|e| SimError::Scenario(format!("fixture: {e}")))?;
-    let release = plant_config.ball0.position;
+    let trigger = ObjectObservation::released(plant_config.ball0.position, 0.0)
+        .map_err(|e| SimError::Scenario(format!("release: {e}")))?;
     let ticks = (scenario.duration / softcatch_core::limits::CONTROL_PERIOD).round() as usize;
     let mut rows = Vec::with_capacity(ticks);
     let mut samples = Vec::with_capacity(ticks + 1);
@@ -310,20 +311,7 @@ pub fn simulate(
     for _ in 0..ticks {
         let in_flight = matches!(catcher.phase(), Phase::Idle | Phase::PreCatch);
         let object = if in_flight {
-            let trigger = ObjectObservation::released(release, 0.0)
-                .map_err(|e| SimError::Scenario(format!("release: {e}")))?;
-            let now = obs.robot.time;
-            let state = trigger.ballistic.state_at(now - trigger.time);
-            softcatch_core::predict::Ballistic::new(
-                state.position,
-                state.velocity,
-                trigger.ballistic.gravity(),
-            )
-            .ok()
-            .map(|ballistic| ObjectObservation {
-                ballistic,
-                time: now,
-            })
+            trigger.at(obs.robot.time)
         } else {
             None
         };

@@ -204,7 +204,7 @@ pub fn run_fixture(
 pub fn controller_log(
     r: &LogRecord,
     ee_orientation: &UnitQuaternion<f64>,
-    sequence_stamp: u64,
+    stamp_ns: u64,
     step_ns: u32,
 ) -> ControllerLog {
     let planner_status = match r.planner_status {
@@ -223,7 +223,7 @@ pub fn controller_log(
     };
     let f = ee_orientation.inverse() * Vector3::from(r.contact_force);
     ControllerLog {
-        header: Header::new(sequence_stamp, 0),
+        header: Header::new(stamp_ns, 0),
         time: r.time,
         phase,
         planner_status,
@@ -251,10 +251,6 @@ pub fn controller_log(
 pub struct IpcRun {
     /// The fixture's metrics and the controller's figures, one JSON object.
     pub json: serde_json::Value,
-    /// Final catcher phase.
-    pub final_phase: Phase,
-    /// The last non-nominal status.
-    pub fault: Option<Status>,
     /// Ticks run.
     pub ticks: usize,
     /// Controller tick (read channels, step, publish log) median and max, µs.
@@ -330,7 +326,9 @@ pub fn run_controller(
         Option<WrenchSample>,
         Option<softcatch_shm::ObjectObservation>,
     ) = (None, None);
-    let mut tick_ns = Vec::new();
+    // Sized for the whole run: no allocation in the tick loop.
+    let ticks = (scenario.duration / softcatch_core::limits::CONTROL_PERIOD).round() as usize;
+    let mut tick_ns = Vec::with_capacity(ticks + 1);
     let mut fault = None;
     let started = Instant::now();
     let mut frame = [0u8; STATE_VALUES * 8];
@@ -435,8 +433,6 @@ pub fn run_controller(
     }
     Ok(IpcRun {
         json,
-        final_phase: catcher.phase(),
-        fault,
         ticks: tick_ns.len(),
         tick_us: (median, max),
         logger: rest.trim().to_owned(),

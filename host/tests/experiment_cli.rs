@@ -4,7 +4,7 @@
 
 use std::process::{Command, Output};
 
-use softcatch_host::experiment::{RELEASE_JITTER, trial};
+use softcatch_host::experiment::{RELEASE_JITTER, STUDY, trial};
 use softcatch_host::sim::Scenario;
 
 fn softcatch(args: &[&str]) -> Output {
@@ -50,24 +50,30 @@ fn the_study_reports_every_condition_beside_the_paper() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let conditions = v["conditions"].as_array().unwrap();
-    let labels: Vec<_> = conditions
-        .iter()
-        .map(|c| c["label"].as_str().unwrap())
-        .collect();
-    assert_eq!(
-        labels,
-        ["FP-IC 27 cm", "VM-IC 27 cm", "VM-VIC 27 cm", "VM-VIC 37 cm"]
-    );
-    let trials: Vec<_> = conditions
-        .iter()
-        .map(|c| c["runs"].as_array().unwrap().len())
-        .collect();
-    assert_eq!(trials, [1, 3, 3, 3]);
-    // The paper's values ride along unchanged (Table I, §V).
-    assert_eq!(conditions[0]["paper"]["fmax_n"], 30.2);
-    assert_eq!(conditions[0]["paper"]["safety_stop"], true);
-    assert_eq!(conditions[2]["paper"]["dri"], 0.42);
-    assert_eq!(conditions[3]["paper"]["fmax_n"], 28.5);
+    // One entry per condition of the study table, in order, with its trials run and the
+    // paper's row carried unchanged.
+    assert_eq!(conditions.len(), STUDY.len());
+    for (c, s) in conditions.iter().zip(STUDY) {
+        assert_eq!(c["label"], s.label);
+        assert_eq!(
+            c["runs"].as_array().unwrap().len() as u64,
+            s.trials,
+            "{}",
+            s.label
+        );
+        let p = &c["paper"];
+        let paper = [
+            ("loi_ns", s.paper.loi),
+            ("dri", s.paper.dri),
+            ("bti_ms", s.paper.bti_ms),
+            ("energy_j", s.paper.energy),
+            ("fmax_n", s.paper.f_max),
+        ];
+        for (key, value) in paper {
+            assert_eq!(p[key].as_f64(), value, "{}: {key}", s.label);
+        }
+        assert_eq!(p["safety_stop"], s.paper.safety_stop, "{}", s.label);
+    }
     for c in conditions {
         // The mean is the mean of the runs.
         let runs = c["runs"].as_array().unwrap();

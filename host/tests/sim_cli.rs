@@ -63,7 +63,10 @@ fn each_method_prints_valid_json_with_every_field() {
             assert!(v.get(f).is_some(), "{method}: field {f} missing: {v}");
         }
         assert_eq!(v["method"], method);
-        assert_eq!(v["height_m"], 0.27);
+        assert_eq!(
+            v["height_m"].as_f64(),
+            Some(softcatch_host::sim::Scenario::default().height)
+        );
         let weight = 0.5 * 9.81;
         let fmax = v["fmax_n"].as_f64().unwrap();
         assert!(

@@ -414,3 +414,18 @@ fn catcher_size_is_reported() {
     );
     assert!(size <= 256 * 1024, "{size}");
 }
+
+#[test]
+fn a_release_trigger_propagates_as_free_fall() {
+    let p0 = nalgebra::Vector3::new(0.4, -0.1, 0.8);
+    let trigger = ObjectObservation::released(p0, 0.5).unwrap();
+    let later = trigger.at(0.7).unwrap();
+    assert_eq!(later.time, 0.7);
+    let now = later.ballistic.state_at(0.0);
+    let t = 0.2;
+    let expected_z = p0.z + 0.5 * GRAVITY.z * t * t;
+    assert!((now.position.z - expected_z).abs() < 1e-12, "{now:?}");
+    assert!((now.velocity.z - GRAVITY.z * t).abs() < 1e-12);
+    assert_eq!(now.position.xy(), p0.xy());
+    assert!(ObjectObservation::released(p0, f64::NAN).is_err());
+}
