@@ -56,6 +56,13 @@ pub enum ConfigError {
         /// The catcher's validation error (names the field).
         source: CatcherError,
     },
+    /// A value of the `[robot]` section is out of range.
+    Robot {
+        /// The file.
+        path: String,
+        /// What is wrong, naming the key.
+        message: String,
+    },
 }
 
 impl fmt::Display for ConfigError {
@@ -64,6 +71,7 @@ impl fmt::Display for ConfigError {
             Self::Read { path, source } => write!(f, "cannot read config file {path}: {source}"),
             Self::Parse { path, message } => write!(f, "config file {path}: {message}"),
             Self::Invalid { path, source } => write!(f, "config file {path}: {source}"),
+            Self::Robot { path, message } => write!(f, "config file {path}: {message}"),
         }
     }
 }
@@ -81,6 +89,8 @@ struct File {
     controller: ControllerSection,
     #[serde(default)]
     contact: ContactSection,
+    #[serde(default)]
+    robot: RobotSection,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -135,6 +145,8 @@ struct ControllerSection {
 #[serde(deny_unknown_fields)]
 struct ContactSection {
     threshold: Option<f64>,
+    plate_mass: Option<f64>,
+    plate_com: Option<[f64; 3]>,
 }
 
 fn set<T: Copy>(target: &mut T, value: Option<T>) {
@@ -193,6 +205,10 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
         file.controller.damping_ratio,
     );
     set(&mut c.contact.threshold, file.contact.threshold);
+    set(&mut c.contact.plate_mass, file.contact.plate_mass);
+    if let Some(com) = file.contact.plate_com {
+        c.contact.plate_com = com.into();
+    }
     c.validate().map_err(|source| ConfigError::Invalid {
         path: origin.to_owned(),
         source,
@@ -208,4 +224,276 @@ pub fn load(path: &Path, base: CatcherConfig) -> Result<CatcherConfig, ConfigErr
         source,
     })?;
     parse(&text, &shown, base)
+}
+
+/// The `[robot]` section: what `softcatch run` needs beyond the controller — the start pose,
+/// the tool and the robot's collision thresholds. Every key optional; the defaults are the
+/// built-in fixture's tool and catching pose.
+///
+/// ```toml
+/// [robot]
+/// start_q = [1.582, -1.084, -1.604, -2.454, 1.871, 1.181, 1.513]   # rad
+/// start_speed = 0.2            # fraction of the joint velocity/acceleration/jerk limits
+/// start_tolerance = 0.01       # rad: largest |q - start_q| accepted before catching
+/// ee_translation = [0.0, 0.0, 0.038]   # flange -> plate top centre, m, flange axes
+/// ee_rpy = [0.0, 0.0, 0.0]             # rad, roll-pitch-yaw of the EE axes in the flange
+/// load_mass = 0.47             # kg: everything mounted on the flange (sensor, adapters, plate)
+/// load_com = [0.0, 0.0, 0.029] # m, flange frame
+/// load_inertia = [..9 values, column-major, kg m^2, about the centre of mass..]
+/// set_load = true              # tell the robot about the load (its gravity compensation)
+/// fault_timeout = 5.0          # s in the core's safe hold before the motion is finished
+/// cutoff_frequency = 1000.0    # Hz, the robot's torque low-pass (1000 = off)
+///
+/// [robot.collision]            # Robot::set_collision_behavior, same for both phases
+/// lower_torque = [20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0]   # Nm: contact flags only
+/// upper_torque = [200.0, 200.0, 200.0, 200.0, 80.0, 80.0, 80.0]  # Nm: reflex above
+/// lower_force = [20.0, 20.0, 20.0, 25.0, 25.0, 25.0]            # N, Nm
+/// upper_force = [500.0, 500.0, 500.0, 100.0, 100.0, 100.0]      # N, Nm
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotConfig {
+    /// Joint configuration the arm moves to before catching, rad.
+    pub start_q: [f64; 7],
+    /// Speed of that move as a fraction of the robot's joint velocity, acceleration and jerk
+    /// limits, in (0, 0.5].
+    pub start_speed: f64,
+    /// Largest joint deviation from `start_q` accepted when the catching loop starts, rad.
+    pub start_tolerance: f64,
+    /// The EE frame (the plate's top centre) in the flange frame, libfranka's column-major
+    /// `F_T_EE`.
+    pub ee_in_flange: [f64; 16],
+    /// Mass of everything mounted on the flange, kg.
+    pub load_mass: f64,
+    /// Its centre of mass in the flange frame, m.
+    pub load_com: [f64; 3],
+    /// Its inertia about the centre of mass, column-major, kg·m².
+    pub load_inertia: [f64; 9],
+    /// Whether `softcatch run` tells the robot about the load (`Robot::set_load`).
+    pub set_load: bool,
+    /// Seconds in the core's safe hold after which the motion is finished, s.
+    pub fault_timeout: f64,
+    /// Cut-off frequency of the robot-side torque low-pass, Hz (1000 disables it).
+    pub cutoff_frequency: f64,
+    /// The robot's collision thresholds.
+    pub collision: CollisionConfig,
+}
+
+/// Collision thresholds of `Robot::set_collision_behavior` (the same for the acceleration and
+/// the constant-velocity phase). Between lower and upper a contact is only flagged in the
+/// robot state; above upper the robot stops with a reflex.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollisionConfig {
+    /// Joint torque contact thresholds, Nm.
+    pub lower_torque: [f64; 7],
+    /// Joint torque reflex thresholds, Nm.
+    pub upper_torque: [f64; 7],
+    /// Cartesian force/torque contact thresholds, N and Nm.
+    pub lower_force: [f64; 6],
+    /// Cartesian force/torque reflex thresholds, N and Nm.
+    pub upper_force: [f64; 6],
+}
+
+impl CollisionConfig {
+    /// Thresholds for catching. Lower: libfranka's example defaults (they only set the contact
+    /// flags). Upper: the built-in fixture's [`softcatch_fixtures::safety::CollisionThresholds::catching`]
+    /// — the default ball dropped 0.27 m onto a stiffly held plate peaks near 330 N at the
+    /// plate and 110 Nm at joint 3 in the fixture's estimate of a few-millisecond impact, so
+    /// a catch does not trip them while a sustained push into an obstacle still does. Check
+    /// them on hardware with light drops first (README, "On a real robot").
+    pub fn catching() -> Self {
+        let upper = softcatch_fixtures::safety::CollisionThresholds::catching();
+        Self {
+            lower_torque: [20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0],
+            upper_torque: upper.joint_torque,
+            lower_force: [20.0, 20.0, 20.0, 25.0, 25.0, 25.0],
+            upper_force: upper.cartesian,
+        }
+    }
+}
+
+impl Default for RobotConfig {
+    /// The fixture's catching pose and tool ([`softcatch_fixtures::plant::CATCH_POSE`],
+    /// [`softcatch_fixtures::tool::ToolParams::default`]).
+    fn default() -> Self {
+        let tool = softcatch_fixtures::tool::ToolParams::default();
+        let load = tool.load();
+        let ee = tool.ee_in_flange().to_homogeneous();
+        let mut ee_in_flange = [0.0; 16];
+        ee_in_flange.copy_from_slice(ee.as_slice());
+        let mut load_inertia = [0.0; 9];
+        load_inertia.copy_from_slice(load.inertia.as_slice());
+        Self {
+            start_q: softcatch_fixtures::plant::CATCH_POSE,
+            start_speed: 0.2,
+            start_tolerance: 0.01,
+            ee_in_flange,
+            load_mass: load.mass,
+            load_com: load.com.into(),
+            load_inertia,
+            set_load: true,
+            fault_timeout: 5.0,
+            cutoff_frequency: 1000.0,
+            collision: CollisionConfig::catching(),
+        }
+    }
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotSection {
+    start_q: Option<[f64; 7]>,
+    start_speed: Option<f64>,
+    start_tolerance: Option<f64>,
+    ee_translation: Option<[f64; 3]>,
+    ee_rpy: Option<[f64; 3]>,
+    load_mass: Option<f64>,
+    load_com: Option<[f64; 3]>,
+    load_inertia: Option<[f64; 9]>,
+    set_load: Option<bool>,
+    fault_timeout: Option<f64>,
+    cutoff_frequency: Option<f64>,
+    #[serde(default)]
+    collision: CollisionSection,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CollisionSection {
+    lower_torque: Option<[f64; 7]>,
+    upper_torque: Option<[f64; 7]>,
+    lower_force: Option<[f64; 6]>,
+    upper_force: Option<[f64; 6]>,
+}
+
+/// Parses the `[robot]` section of a configuration (the rest is checked too: the same file
+/// feeds [`parse`]). Missing keys take [`RobotConfig::default`].
+pub fn parse_robot(text: &str, origin: &str) -> Result<RobotConfig, ConfigError> {
+    let file: File = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        path: origin.to_owned(),
+        message: e.to_string().trim_end().to_owned(),
+    })?;
+    let r = &file.robot;
+    let mut c = RobotConfig::default();
+    set(&mut c.start_q, r.start_q);
+    set(&mut c.start_speed, r.start_speed);
+    set(&mut c.start_tolerance, r.start_tolerance);
+    set(&mut c.load_mass, r.load_mass);
+    set(&mut c.load_com, r.load_com);
+    set(&mut c.load_inertia, r.load_inertia);
+    set(&mut c.set_load, r.set_load);
+    set(&mut c.fault_timeout, r.fault_timeout);
+    set(&mut c.cutoff_frequency, r.cutoff_frequency);
+    if r.ee_translation.is_some() || r.ee_rpy.is_some() {
+        let t = r.ee_translation.unwrap_or([0.0; 3]);
+        let [roll, pitch, yaw] = r.ee_rpy.unwrap_or([0.0; 3]);
+        let iso = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(t[0], t[1], t[2]),
+            nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+        );
+        c.ee_in_flange
+            .copy_from_slice(iso.to_homogeneous().as_slice());
+    }
+    let k = &r.collision;
+    set(&mut c.collision.lower_torque, k.lower_torque);
+    set(&mut c.collision.upper_torque, k.upper_torque);
+    set(&mut c.collision.lower_force, k.lower_force);
+    set(&mut c.collision.upper_force, k.upper_force);
+    c.validate().map_err(|message| ConfigError::Robot {
+        path: origin.to_owned(),
+        message,
+    })?;
+    Ok(c)
+}
+
+/// Reads the `[robot]` section of a configuration file ([`parse_robot`]).
+pub fn load_robot(path: &Path) -> Result<RobotConfig, ConfigError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: shown.clone(),
+        source,
+    })?;
+    parse_robot(&text, &shown)
+}
+
+impl RobotConfig {
+    /// Every value finite and in range; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = |key: &str, v: &[f64]| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(format!("robot.{key} must be finite"))
+            }
+        };
+        finite("start_q", &self.start_q)?;
+        finite("ee_translation/ee_rpy", &self.ee_in_flange)?;
+        finite("load_com", &self.load_com)?;
+        finite("load_inertia", &self.load_inertia)?;
+        let limits = softcatch_core::limits::RobotLimits::FR3;
+        let panda = softcatch_core::limits::RobotLimits::PANDA;
+        for (j, &q) in self.start_q.iter().enumerate() {
+            // The start pose has to be reachable on either arm with a margin.
+            let lo = limits.joint.q_min[j].max(panda.joint.q_min[j]);
+            let hi = limits.joint.q_max[j].min(panda.joint.q_max[j]);
+            if !(lo + 0.05..=hi - 0.05).contains(&q) {
+                return Err(format!(
+                    "robot.start_q[{j}] = {q} rad is within 0.05 rad of a joint limit or beyond it \
+                     (Panda and FR3 joint {}: [{lo:.4}, {hi:.4}] rad)",
+                    j + 1
+                ));
+            }
+        }
+        if !(self.start_speed > 0.0 && self.start_speed <= 0.5) {
+            return Err(format!(
+                "robot.start_speed must be in (0, 0.5], got {}",
+                self.start_speed
+            ));
+        }
+        if !(self.start_tolerance > 0.0 && self.start_tolerance <= 0.1) {
+            return Err(format!(
+                "robot.start_tolerance must be in (0, 0.1] rad, got {}",
+                self.start_tolerance
+            ));
+        }
+        if !(self.load_mass >= 0.0 && self.load_mass <= 3.0) {
+            return Err(format!(
+                "robot.load_mass must be in [0, 3] kg (the arm's payload), got {}",
+                self.load_mass
+            ));
+        }
+        if !(self.fault_timeout > 0.0 && self.fault_timeout.is_finite()) {
+            return Err(format!(
+                "robot.fault_timeout must be positive, got {}",
+                self.fault_timeout
+            ));
+        }
+        if !(self.cutoff_frequency > 0.0 && self.cutoff_frequency <= 1000.0) {
+            return Err(format!(
+                "robot.cutoff_frequency must be in (0, 1000] Hz, got {}",
+                self.cutoff_frequency
+            ));
+        }
+        let k = &self.collision;
+        let pairs = k
+            .lower_torque
+            .iter()
+            .zip(&k.upper_torque)
+            .map(|(l, u)| ("torque", *l, *u))
+            .chain(
+                k.lower_force
+                    .iter()
+                    .zip(&k.upper_force)
+                    .map(|(l, u)| ("force", *l, *u)),
+            );
+        for (i, (kind, lower, upper)) in pairs.enumerate() {
+            let i = if kind == "torque" { i } else { i - 7 };
+            if !(lower.is_finite() && upper.is_finite() && lower > 0.0 && lower <= upper) {
+                return Err(format!(
+                    "robot.collision: lower_{kind}[{i}] = {lower} and upper_{kind}[{i}] = {upper} \
+                     must be finite with 0 < lower <= upper"
+                ));
+            }
+        }
+        Ok(())
+    }
 }

@@ -6,6 +6,7 @@
 //! - [`experiment`]: the paper's study and parameter sweeps over simulated catches.
 //! - `logger` (feature `ipc`): `softcatch log`, the controller log channel to CSV.
 //! - `sim_ipc` (feature `ipc`): `softcatch sim --ipc`, the catch through the channels.
+//! - `robot` (feature `robot`): `softcatch run`, the catching loop on a Franka robot (franka-rs).
 //! - [`netft`]: the bridge from an ATI Net F/T box (RDT over UDP) to wrench samples.
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -16,6 +17,8 @@ pub mod learn;
 #[cfg(feature = "ipc")]
 pub mod logger;
 pub mod netft;
+#[cfg(feature = "robot")]
+pub mod robot;
 pub mod sim;
 #[cfg(feature = "ipc")]
 pub mod sim_ipc;

@@ -111,6 +111,233 @@ enum Command {
     /// Record the controller log channel (and optionally the wrench channel) to CSV, every
     /// record in order, losses counted and reported (`ipc` builds only).
     Log(LogArgs),
+    /// Catch on a Franka robot (`robot` builds): connect over FCI, set the collision
+    /// thresholds and load, move gently to the start pose, then run the 1 kHz torque loop with
+    /// the wrench, object and release samples from the shared-memory channels; Ctrl-C ends the
+    /// motion cleanly. Exit codes: 0 done, 2 bad usage or configuration, 3 channels, 4 no
+    /// sensor stream, 5 connection, 6 robot not ready or a refused command, 7 reflex or control
+    /// exception, 8 finished in the controller's safe hold.
+    Run(RunArgs),
+    /// Publish a constant wrench on the wrench channel at a fixed rate: a stand-in sensor for
+    /// dry runs of `softcatch run` without an F/T sensor (no contact can be detected) and for
+    /// tests (`ipc` builds).
+    FakeWrench(FakeWrenchArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum RealtimeArg {
+    /// Real-time kernel and SCHED_FIFO required (a real robot).
+    Enforce,
+    /// Any kernel (simulators only).
+    Ignore,
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// Robot address: HOST or HOST:PORT (FCI command port 1337 by default).
+    #[arg(long)]
+    robot: String,
+    /// Configuration (TOML): the controller's sections and `[robot]` (start pose, tool,
+    /// collision thresholds); see the softcatch_host::config docs.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Post-catch model file (default: the shipped model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Catching method.
+    #[arg(long, value_enum, default_value_t = MethodArg::VmVic)]
+    method: MethodArg,
+    /// Scheduling of the control thread.
+    #[arg(long, value_enum, default_value_t = RealtimeArg::Enforce)]
+    realtime: RealtimeArg,
+    /// Clear a reflex with the robot's automatic error recovery before starting.
+    #[arg(long)]
+    recover: bool,
+    /// End the motion after this many seconds of the catching loop (default: Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Rehearse without a ball: a virtual object released this high above the plate, m.
+    #[arg(long)]
+    virtual_drop: Option<f64>,
+    /// Loop time of the virtual release, s.
+    #[arg(long, default_value_t = 0.5)]
+    virtual_drop_after: f64,
+    /// Seconds to wait for a live wrench stream before refusing to move.
+    #[arg(long, default_value_t = 2.0)]
+    sensor_timeout: f64,
+    /// Service name prefix of the shared-memory channels.
+    #[arg(long, default_value = "softcatch")]
+    prefix: String,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
+struct FakeWrenchArgs {
+    /// Force, sensor frame, N: FX,FY,FZ.
+    #[arg(long, value_delimiter = ',', default_value = "0,0,0")]
+    force: Vec<f64>,
+    /// Samples per second.
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Stop after this many seconds (default: until killed).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Service name prefix of the shared-memory channels.
+    #[arg(long, default_value = "softcatch")]
+    prefix: String,
+}
+
+#[cfg(feature = "ipc")]
+fn positive_seconds(flag: &str, v: f64) -> Result<std::time::Duration, Box<dyn std::error::Error>> {
+    if v.is_finite() && v > 0.0 {
+        Ok(std::time::Duration::from_secs_f64(v))
+    } else {
+        Err(format!("{flag} must be a positive number of seconds, got {v}").into())
+    }
+}
+
+#[cfg(feature = "robot")]
+fn run_robot(a: &RunArgs) -> ExitCode {
+    use softcatch_host::robot::{self, Realtime, RunOptions, VirtualDrop};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    // Everything is validated before anything connects.
+    let options = (|| -> Result<RunOptions, Box<dyn std::error::Error>> {
+        let method: Method = a.method.into();
+        let mut catcher = catcher_config(a.config.as_deref())?;
+        catcher.method = method;
+        let robot_config = match &a.config {
+            Some(p) => softcatch_host::config::load_robot(p)?,
+            None => softcatch_host::config::RobotConfig::default(),
+        };
+        let model = match method {
+            Method::FpIc => None,
+            _ => Some(load_model(a.model.as_deref())?),
+        };
+        if let Some(d) = a.duration {
+            positive_seconds("--duration", d)?;
+        }
+        let virtual_drop = match a.virtual_drop {
+            Some(h) if h.is_finite() && h > 0.0 && h <= 2.0 => Some(VirtualDrop {
+                height: h,
+                after: positive_seconds("--virtual-drop-after", a.virtual_drop_after)?
+                    .as_secs_f64(),
+            }),
+            Some(h) => return Err(format!("--virtual-drop must be in (0, 2] m, got {h}").into()),
+            None => None,
+        };
+        Ok(RunOptions {
+            address: a.robot.clone(),
+            realtime: match a.realtime {
+                RealtimeArg::Enforce => Realtime::Enforce,
+                RealtimeArg::Ignore => Realtime::Ignore,
+            },
+            catcher,
+            robot: robot_config,
+            model,
+            prefix: a.prefix.clone(),
+            duration: a.duration,
+            recover: a.recover,
+            virtual_drop,
+            sensor_timeout: positive_seconds("--sensor-timeout", a.sensor_timeout)?,
+        })
+    })();
+    let options = match options {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("softcatch run: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    if let Err(e) = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)) {
+        eprintln!("softcatch run: cannot install the Ctrl-C handler: {e}");
+        return ExitCode::FAILURE;
+    }
+    match robot::run(options, stop) {
+        Ok(report) => {
+            if a.json {
+                println!("{}", report.to_json());
+            } else {
+                println!("softcatch run — {} ({})", a.robot, report.fci_version);
+                for (key, value) in report.to_json().as_object().into_iter().flatten() {
+                    println!("  {key:<28} {value}");
+                }
+            }
+            if let Some(f) = report.fault {
+                eprintln!(
+                    "softcatch run: the controller faulted ({f:?}) and held the arm until the                      motion was finished"
+                );
+            }
+            if !report.reflexes.is_empty() {
+                eprintln!("softcatch run: reflexes: {}", report.reflexes.join(", "));
+                return ExitCode::from(7);
+            }
+            ExitCode::from(report.exit_code())
+        }
+        Err(e) => {
+            eprintln!("softcatch run: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+#[cfg(not(feature = "robot"))]
+fn run_robot(_: &RunArgs) -> ExitCode {
+    eprintln!(
+        "softcatch run: this build has no robot support; build with \
+         `cargo build --release -p softcatch-host --features robot`"
+    );
+    ExitCode::from(2)
+}
+
+#[cfg(feature = "ipc")]
+fn run_fake_wrench(a: &FakeWrenchArgs) -> Result<(), Box<dyn std::error::Error>> {
+    use softcatch_host::netft::{Clock, MonotonicClock};
+    use softcatch_shm::{Header, WrenchSample};
+    let force: [f64; 3] = a
+        .force
+        .as_slice()
+        .try_into()
+        .map_err(|_| format!("--force needs 3 values FX,FY,FZ, got {}", a.force.len()))?;
+    if force.iter().any(|f| !f.is_finite()) {
+        return Err(format!("--force must be finite, got {force:?}").into());
+    }
+    let period = positive_seconds("--rate (as 1/rate)", 1.0 / a.rate)?;
+    let duration = a
+        .duration
+        .map(|d| positive_seconds("--duration", d))
+        .transpose()?;
+    let channels = softcatch_shm::ipc::Channels::new(&a.prefix, "softcatch-fake-wrench")?;
+    let mut publisher = channels.wrench()?.publisher()?;
+    let clock = MonotonicClock;
+    let start = Instant::now();
+    let mut next = start;
+    let mut sequence = 0u64;
+    loop {
+        sequence += 1;
+        let mut sample = WrenchSample::new(Header::new(clock.now_ns(), sequence), force, [0.0; 3]);
+        sample.status = WrenchSample::STATUS_TARED;
+        publisher.publish(sample)?;
+        if duration.is_some_and(|d| start.elapsed() >= d) {
+            break;
+        }
+        next += period;
+        if let Some(wait) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+    }
+    eprintln!("softcatch fake-wrench: published {sequence} samples");
+    Ok(())
+}
+
+#[cfg(not(feature = "ipc"))]
+fn run_fake_wrench(_: &FakeWrenchArgs) -> Result<(), Box<dyn std::error::Error>> {
+    Err("fake-wrench needs a build with the ipc feature".into())
 }
 
 #[derive(Debug, clap::Args)]
@@ -822,6 +1049,8 @@ fn main() -> ExitCode {
         ),
         Command::Netft(args) => failed("netft", run_netft(&args)),
         Command::Log(args) => failed("log", run_log(&args)),
+        Command::Run(args) => run_robot(&args),
+        Command::FakeWrench(args) => failed("fake-wrench", run_fake_wrench(&args)),
     }
 }
 

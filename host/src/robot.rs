@@ -1,0 +1,859 @@
+//! `softcatch run`: the catching controller on a Franka robot over FCI (franka-rs).
+//!
+//! The order of a run, each step checked before the next:
+//! 1. The configuration and the post-catch model were validated by the caller.
+//! 2. The shared-memory channels are opened and a fresh wrench sample is awaited (no motion
+//!    without a live F/T stream).
+//! 3. Connect ([`franka::Robot`]; FR3 over FCI v10, Panda/FER over v5), read one state and
+//!    refuse a robot that is not idle — with `--recover`, a reflex is cleared first.
+//! 4. Collision thresholds for catching, the tool's load.
+//! 5. A gentle joint motion to the start pose (franka-rs's jerk-limited [`franka::MultiOtg`]
+//!    under the robot's joint impedance controller).
+//! 6. The 1 kHz torque loop: [`Catcher::step`] inside [`franka::Robot::control_torques`], with
+//!    franka-rs's torque rate limiter on. The callback allocates nothing, takes no lock and
+//!    makes no blocking call: it reads the freshest wrench, object and release samples with
+//!    [`Subscriber::latest`], builds the core's input from the robot state and the model
+//!    evaluated at the plate (flange ∘ the configured tool transform — never the robot's own
+//!    `O_T_EE`, whose frame differs between robots and franka-sim), and hands the log record
+//!    to the controller log channel.
+//! 7. The motion ends cleanly (`motion_finished`) on Ctrl-C, at `--duration`, or when the core
+//!    has been in its safe hold for `fault_timeout`; a reflex or control exception is reported
+//!    with the robot's reasons.
+//!
+//! Times: the core runs on the robot's clock (`RobotState::time`). Sensor stamps are the
+//! host's CLOCK_MONOTONIC; each is mapped to robot time by its age on the host clock at the
+//! tick (`t_sample = t_robot − (now − stamp)`), which stays right when the robot's clock runs
+//! at another rate than the host's (franka-sim's can run slower than wall time).
+
+use std::fmt;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use franka::{
+    ControllerMode, FciVersion, Frame, FrankaError, JointPositions, MultiOtg, OtgLimits,
+    RealtimeConfig, Robot, RobotMode, RobotOptions, Torques,
+};
+use softcatch_core::catcher::{
+    Catcher, CatcherConfig, FaultReason, Method, ObjectObservation, Phase, Status, TickInput,
+    TickOutput,
+};
+use softcatch_core::learn::{HumanVariableStiffness, Kmp};
+use softcatch_core::limits::{RobotLimits, RobotModel};
+use softcatch_core::predict::{Ballistic, GRAVITY};
+use softcatch_core::{Matrix6x7, Matrix7, Pose, RobotState, Vector7, Wrench};
+use softcatch_shm::ipc::{self, Channels, Publisher, Subscriber};
+use softcatch_shm::{ControllerLog, ReleaseTrigger, WrenchSample};
+
+use crate::config::RobotConfig;
+use crate::netft::{Clock, MonotonicClock};
+use crate::sim_ipc::controller_log;
+
+/// How the control thread is scheduled (franka-rs's [`RealtimeConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Realtime {
+    /// `SCHED_FIFO` at the highest priority on a real-time kernel; refuse to run otherwise.
+    Enforce,
+    /// Run on any kernel (franka-sim, exploratory work): cycles will be missed under load.
+    Ignore,
+}
+
+/// A falling object the bridge makes up: released `height` above the plate's top centre,
+/// `after` seconds into the catching loop (a rehearsal without a ball; nothing touches the
+/// plate, so the catcher stays in PreCatch).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VirtualDrop {
+    /// Release height above the plate's top centre, m.
+    pub height: f64,
+    /// Loop time of the release, s.
+    pub after: f64,
+}
+
+/// Everything `softcatch run` needs, validated by the caller.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Robot address, `HOST` or `HOST:PORT`.
+    pub address: String,
+    /// Scheduling of the control thread.
+    pub realtime: Realtime,
+    /// The controller (its method included).
+    pub catcher: CatcherConfig,
+    /// The `[robot]` section: start pose, tool, thresholds.
+    pub robot: RobotConfig,
+    /// The post-catch model (VM methods).
+    pub model: Option<(Kmp, HumanVariableStiffness)>,
+    /// Service name prefix of the shared-memory channels.
+    pub prefix: String,
+    /// End the motion after this long in the catching loop, s (`None`: until Ctrl-C).
+    pub duration: Option<f64>,
+    /// Clear a reflex with automatic error recovery before starting.
+    pub recover: bool,
+    /// A made-up falling object.
+    pub virtual_drop: Option<VirtualDrop>,
+    /// How long to wait for the first wrench sample before refusing to move.
+    pub sensor_timeout: Duration,
+}
+
+/// Why a run ended before or during the motion; each kind has its own exit code.
+#[derive(Debug)]
+pub enum RunError {
+    /// The shared-memory channels could not be opened or read.
+    Channels(String),
+    /// No usable wrench sample arrived in time: the arm was not moved.
+    NoSensor(String),
+    /// The robot could not be reached or speaks another protocol.
+    Connect(String),
+    /// The robot is not ready to be commanded (wrong mode, user stop, errors).
+    NotReady(String),
+    /// The robot refused a command (collision behaviour, load, recovery, a motion).
+    Refused(String),
+    /// The robot aborted the motion: a reflex or a control exception, with its reasons.
+    Control(String),
+}
+
+impl RunError {
+    /// The process exit code: 3 channels, 4 sensor, 5 connection, 6 robot not ready or a
+    /// refused command, 7 reflex or control exception (1 is any other error, 2 bad usage or
+    /// configuration, 8 a run that ended in the core's safe hold).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Self::Channels(_) => 3,
+            Self::NoSensor(_) => 4,
+            Self::Connect(_) => 5,
+            Self::NotReady(_) | Self::Refused(_) => 6,
+            Self::Control(_) => 7,
+        }
+    }
+}
+
+impl fmt::Display for RunError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Channels(m) => write!(f, "shared-memory channels: {m}"),
+            Self::NoSensor(m) => write!(f, "F/T sensor: {m}"),
+            Self::Connect(m) => write!(f, "cannot connect to the robot: {m}"),
+            Self::NotReady(m) => write!(f, "robot not ready: {m}"),
+            Self::Refused(m) => write!(f, "the robot refused a command: {m}"),
+            Self::Control(m) => write!(f, "the robot aborted the motion: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// The exit code of a run that finished its motion cleanly but in the core's safe hold.
+pub const EXIT_FAULT_HOLD: u8 = 8;
+
+/// Why the catching loop finished its motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EndReason {
+    /// `--duration` elapsed.
+    Duration,
+    /// Ctrl-C (or SIGTERM).
+    Interrupted,
+    /// The core was in its safe hold for `fault_timeout`.
+    FaultTimeout,
+}
+
+/// A release trigger older than this when first seen is from before the run and ignored, s.
+const RELEASE_MAX_AGE: f64 = 1.0;
+
+/// Callback durations in 1 µs bins up to 2 ms (the last bin collects the rest).
+const HISTOGRAM_BINS: usize = 2001;
+
+/// What the catching loop measured.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// Negotiated protocol.
+    pub fci_version: &'static str,
+    /// Callbacks run.
+    pub ticks: u64,
+    /// Robot time the loop covered, s.
+    pub robot_time: f64,
+    /// Wall time the loop took, s.
+    pub wall_time: f64,
+    /// Callback duration (state in to torque out, this process), µs: median, p99, max.
+    pub callback_us: (f64, f64, f64),
+    /// Ticks whose period was more than one control period (the robot saw lost commands).
+    pub late_ticks: u64,
+    /// `control_command_success_rate` over the loop (after its first 100 ticks): mean, min.
+    pub success_rate: (f64, f64),
+    /// Phase after the last tick.
+    pub final_phase: Phase,
+    /// The core's fault, if it entered its safe hold.
+    pub fault: Option<FaultReason>,
+    /// Why the motion finished.
+    pub end: EndReason,
+    /// Controller log records handed to the channel, and ones it refused.
+    pub log_records: (u64, u64),
+    /// Reflexes: the robot's `last_motion_errors` after the motion (empty: none).
+    pub reflexes: Vec<&'static str>,
+    /// Robot mode after the motion.
+    pub final_mode: String,
+    /// Largest |q − start_q| when the loop started, rad.
+    pub start_error: f64,
+}
+
+impl RunReport {
+    /// The process exit code: 0, or [`EXIT_FAULT_HOLD`] when the core faulted.
+    pub fn exit_code(&self) -> u8 {
+        if self.fault.is_some() {
+            EXIT_FAULT_HOLD
+        } else {
+            0
+        }
+    }
+
+    /// One JSON object.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "fci_version": self.fci_version,
+            "ticks": self.ticks,
+            "robot_time_s": self.robot_time,
+            "wall_time_s": self.wall_time,
+            "callback_median_us": self.callback_us.0,
+            "callback_p99_us": self.callback_us.1,
+            "callback_max_us": self.callback_us.2,
+            "late_ticks": self.late_ticks,
+            "command_success_rate_mean": self.success_rate.0,
+            "command_success_rate_min": self.success_rate.1,
+            "final_phase": format!("{:?}", self.final_phase),
+            "fault": self.fault.map(|f| format!("{f:?}")),
+            "end": format!("{:?}", self.end),
+            "log_records": self.log_records.0,
+            "log_refused": self.log_records.1,
+            "reflexes": self.reflexes,
+            "final_mode": self.final_mode,
+            "start_error_rad": self.start_error,
+        })
+    }
+}
+
+fn franka_err(e: &FrankaError) -> String {
+    match e {
+        FrankaError::Control(c) => {
+            let mut m = c.message.clone();
+            if let Some(s) = c.move_status {
+                m.push_str(&format!(" (move status {s:?})"));
+            }
+            let names = c.last_motion_errors.names();
+            if !names.is_empty() {
+                m.push_str(&format!("; reasons: {}", names.join(", ")));
+            }
+            m
+        }
+        other => other.to_string(),
+    }
+}
+
+/// A command the robot answered with an error: a refusal, or a lost connection.
+fn refused(what: &str) -> impl Fn(FrankaError) -> RunError + '_ {
+    move |e| match e {
+        FrankaError::Network(_) | FrankaError::Protocol(_) => {
+            RunError::Connect(format!("{what}: {}", franka_err(&e)))
+        }
+        FrankaError::Control(_) => RunError::Control(format!("{what}: {}", franka_err(&e))),
+        _ => RunError::Refused(format!("{what}: {}", franka_err(&e))),
+    }
+}
+
+fn ipc_err(e: ipc::IpcError) -> RunError {
+    RunError::Channels(e.to_string())
+}
+
+/// The robot's state at the plate: the model's flange pose and Jacobian composed with the
+/// tool transform, the mass matrix and Coriolis with the robot's own load. A pose that fails
+/// the orthonormality check becomes NaN, so the core faults naming `robot_state.ee_pose`.
+fn core_state(
+    model: &franka::Model,
+    s: &franka::RobotState,
+    ee_in_flange: &[f64; 16],
+) -> RobotState {
+    const IDENTITY: [f64; 16] = [
+        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+    ];
+    let pose = model.pose_q(Frame::EndEffector, &s.q, ee_in_flange, &IDENTITY);
+    let jacobian = model.zero_jacobian_q(Frame::EndEffector, &s.q, ee_in_flange, &IDENTITY);
+    let ee_pose = Pose::from_column_major("robot_state.ee_pose", &pose).unwrap_or_else(|_| {
+        Pose::new(
+            nalgebra::Vector3::repeat(f64::NAN),
+            nalgebra::UnitQuaternion::identity(),
+        )
+    });
+    RobotState {
+        time: s.time.as_secs_f64(),
+        q: Vector7::from(s.q),
+        dq: Vector7::from(s.dq),
+        tau_j: Vector7::from(s.tau_J),
+        ee_pose,
+        jacobian: Matrix6x7::from_column_slice(&jacobian),
+        mass: Matrix7::from_column_slice(&model.mass(s)),
+        coriolis: Vector7::from(model.coriolis(s)),
+    }
+}
+
+/// Seconds between a stamp and now on the host clock (negative: from the future).
+fn age(now_ns: u64, stamp_ns: u64) -> f64 {
+    (now_ns as f64 - stamp_ns as f64) * 1e-9
+}
+
+struct Timing {
+    histogram: Box<[u32; HISTOGRAM_BINS]>,
+    max_ns: u64,
+    ticks: u64,
+}
+
+impl Timing {
+    fn record(&mut self, ns: u64) {
+        let bin = ((ns / 1000) as usize).min(HISTOGRAM_BINS - 1);
+        self.histogram[bin] = self.histogram[bin].saturating_add(1);
+        self.max_ns = self.max_ns.max(ns);
+        self.ticks += 1;
+    }
+
+    /// The bin midpoint of quantile `p`, µs.
+    fn quantile(&self, p: f64) -> f64 {
+        let target = (p * self.ticks as f64).ceil().max(1.0) as u64;
+        let mut seen = 0u64;
+        for (i, &n) in self.histogram.iter().enumerate() {
+            seen += u64::from(n);
+            if seen >= target {
+                return i as f64 + 0.5;
+            }
+        }
+        self.max_ns as f64 * 1e-3
+    }
+}
+
+/// The channels the loop reads and writes.
+struct Io {
+    wrench: Subscriber<WrenchSample>,
+    object: Subscriber<softcatch_shm::ObjectObservation>,
+    release: Subscriber<ReleaseTrigger>,
+    log: Publisher<ControllerLog>,
+}
+
+/// Waits until a usable wrench sample younger than the core's limit arrives.
+fn await_wrench(
+    io: &mut Io,
+    max_age: f64,
+    timeout: Duration,
+    prefix: &str,
+) -> Result<(), RunError> {
+    let clock = MonotonicClock;
+    let start = Instant::now();
+    let mut last: Option<WrenchSample> = None;
+    loop {
+        while let Some(w) = io.wrench.receive().map_err(ipc_err)? {
+            last = Some(w);
+        }
+        if let Some(w) = last
+            && w.is_usable()
+            && age(clock.now_ns(), w.header.stamp_ns).abs() <= max_age
+        {
+            return Ok(());
+        }
+        if start.elapsed() >= timeout {
+            let what = match last {
+                None => "no wrench sample arrived".to_owned(),
+                Some(w) if !w.is_usable() => format!(
+                    "the last wrench sample is unusable (status {:#x}, device status {:#x})",
+                    w.status, w.device_status
+                ),
+                Some(w) => format!(
+                    "the last wrench sample is {:.3} s old (the controller accepts {max_age} s)",
+                    age(clock.now_ns(), w.header.stamp_ns)
+                ),
+            };
+            return Err(RunError::NoSensor(format!(
+                "{what} on {prefix}/wrench within {:.1} s; start the sensor bridge \
+                 (`softcatch netft`), or `softcatch fake-wrench` for a dry run without a sensor. \
+                 The arm was not moved.",
+                timeout.as_secs_f64()
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// The robot's joint limits for the negotiated protocol.
+fn limits_for(version: FciVersion) -> &'static RobotLimits {
+    match version {
+        FciVersion::V5 => RobotLimits::for_model(RobotModel::Panda),
+        FciVersion::V10 => RobotLimits::for_model(RobotModel::Fr3),
+    }
+}
+
+/// Moves to `goal` with a synchronised jerk-limited profile at `speed` of the joint limits.
+fn move_to_start(
+    robot: &Robot,
+    limits: &RobotLimits,
+    goal: [f64; 7],
+    speed: f64,
+    stop: &AtomicBool,
+) -> Result<(), RunError> {
+    let state = robot.read_once().map_err(refused("read state"))?;
+    let j = &limits.joint;
+    let axis = |i: usize| OtgLimits {
+        max_velocity: j.dq_max[i] * speed,
+        max_acceleration: j.ddq_max[i] * speed,
+        max_jerk: j.dddq_max[i] * speed,
+    };
+    let mut otg = MultiOtg::with_limits(state.q_d, std::array::from_fn(axis), true)
+        .map_err(refused("start motion"))?;
+    otg.set_target(goal).map_err(refused("start motion"))?;
+    robot
+        .control_joint_positions(
+            |_, period| {
+                // The first call has a zero period; the profile then starts where the robot is.
+                let q = otg.step(period.as_secs_f64());
+                let mut out = JointPositions::new(q);
+                out.motion_finished = q == goal || stop.load(Ordering::Relaxed);
+                out
+            },
+            ControllerMode::JointImpedance,
+            true,
+            franka::DEFAULT_CUTOFF_FREQUENCY,
+        )
+        .map_err(refused("move to the start pose"))
+}
+
+fn mode_name(mode: RobotMode) -> String {
+    format!("{mode:?}")
+}
+
+/// Connects, prepares the robot and runs the catching loop until `stop`, the duration or the
+/// fault timeout. `stop` is set by the caller's signal handler.
+pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunError> {
+    let o = &options;
+    // 2. Channels and a live sensor stream before anything moves.
+    let channels = Channels::new(&o.prefix, "softcatch-run").map_err(ipc_err)?;
+    let mut io = Io {
+        wrench: channels
+            .wrench()
+            .map_err(ipc_err)?
+            .subscriber()
+            .map_err(ipc_err)?,
+        object: channels
+            .object()
+            .map_err(ipc_err)?
+            .subscriber()
+            .map_err(ipc_err)?,
+        release: channels
+            .release()
+            .map_err(ipc_err)?
+            .subscriber()
+            .map_err(ipc_err)?,
+        log: channels
+            .controller_log()
+            .map_err(ipc_err)?
+            .publisher()
+            .map_err(ipc_err)?,
+    };
+    await_wrench(
+        &mut io,
+        o.catcher.wrench_max_age,
+        o.sensor_timeout,
+        &o.prefix,
+    )?;
+
+    // 3. The robot, idle.
+    let realtime = match o.realtime {
+        Realtime::Enforce => RealtimeConfig::Enforce,
+        Realtime::Ignore => RealtimeConfig::Ignore,
+    };
+    let robot = Robot::with_options(&o.address, RobotOptions::new(realtime)).map_err(|e| {
+        let hint = match e {
+            FrankaError::Realtime(_) => {
+                " (a real-time kernel and permission to set SCHED_FIFO are needed; \
+                 `--realtime ignore` runs without, for simulators only)"
+            }
+            _ => "",
+        };
+        RunError::Connect(format!("{}: {}{hint}", o.address, franka_err(&e)))
+    })?;
+    let version = robot.fci_version();
+    let fci_version = match version {
+        FciVersion::V5 => "v5 (Panda/FER)",
+        FciVersion::V10 => "v10 (FR3)",
+    };
+    let state = robot.read_once().map_err(refused("read state"))?;
+    let mut mode = state.robot_mode;
+    if mode == RobotMode::Reflex && o.recover {
+        robot
+            .automatic_error_recovery()
+            .map_err(refused("automatic error recovery"))?;
+        mode = robot.read_once().map_err(refused("read state"))?.robot_mode;
+    }
+    if mode != RobotMode::Idle {
+        let errors = state.current_errors.names();
+        let hint = match mode {
+            RobotMode::Reflex => "run again with --recover to clear the reflex".to_owned(),
+            RobotMode::UserStopped => "release the user stop (external enabling device)".to_owned(),
+            RobotMode::Guiding => "leave hand-guiding mode".to_owned(),
+            RobotMode::Move => "another motion is running; stop it first".to_owned(),
+            _ => "bring the robot to Idle in Desk (joints unlocked, FCI active)".to_owned(),
+        };
+        let errors = if errors.is_empty() {
+            String::new()
+        } else {
+            format!("; current errors: {}", errors.join(", "))
+        };
+        return Err(RunError::NotReady(format!(
+            "the robot at {} is in mode {} (needs Idle){errors}; {hint}",
+            o.address,
+            mode_name(mode)
+        )));
+    }
+
+    // 4. Thresholds and load.
+    let k = &o.robot.collision;
+    robot
+        .set_collision_behavior_simple(k.lower_torque, k.upper_torque, k.lower_force, k.upper_force)
+        .map_err(refused("set collision behavior"))?;
+    if o.robot.set_load {
+        robot
+            .set_load(o.robot.load_mass, o.robot.load_com, o.robot.load_inertia)
+            .map_err(refused("set load"))?;
+    }
+
+    // 5. The start pose.
+    let limits = limits_for(version);
+    move_to_start(&robot, limits, o.robot.start_q, o.robot.start_speed, &stop)?;
+    let state = robot.read_once().map_err(refused("read state"))?;
+    let start_error = state
+        .q
+        .iter()
+        .zip(&o.robot.start_q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    if stop.load(Ordering::Relaxed) {
+        return Err(RunError::Refused(
+            "interrupted before the catching loop started".to_owned(),
+        ));
+    }
+    if start_error > o.robot.start_tolerance {
+        return Err(RunError::Refused(format!(
+            "the arm stopped {start_error:.4} rad from the start pose (tolerance {} rad)",
+            o.robot.start_tolerance
+        )));
+    }
+
+    // 6. The catching loop.
+    let mut config = o.catcher;
+    config.controller.limits = *limits;
+    let model = if config.method == Method::FpIc {
+        None
+    } else {
+        o.model.clone()
+    };
+    let mut catcher = Box::new(
+        Catcher::new(config, model).map_err(|e| RunError::Refused(format!("controller: {e}")))?,
+    );
+    let franka_model = robot
+        .load_model()
+        .map_err(refused("load the robot model"))?;
+    let loop_result = catching_loop(&robot, &franka_model, &mut catcher, &mut io, o, &stop);
+    let after = robot.read_once().ok();
+    let reflexes = after
+        .as_ref()
+        .map(|s| s.last_motion_errors.names())
+        .unwrap_or_default();
+    let final_mode = after
+        .as_ref()
+        .map(|s| mode_name(s.robot_mode))
+        .unwrap_or_else(|| "unknown (state not readable)".to_owned());
+    let mut report = loop_result?;
+    report.fci_version = fci_version;
+    report.reflexes = reflexes;
+    report.final_mode = final_mode;
+    report.start_error = start_error;
+    Ok(report)
+}
+
+fn catching_loop(
+    robot: &Robot,
+    model: &franka::Model,
+    catcher: &mut Catcher,
+    io: &mut Io,
+    o: &RunOptions,
+    stop: &AtomicBool,
+) -> Result<RunReport, RunError> {
+    let clock = MonotonicClock;
+    let ee_in_flange = o.robot.ee_in_flange;
+    let mut timing = Timing {
+        histogram: Box::new([0; HISTOGRAM_BINS]),
+        max_ns: 0,
+        ticks: 0,
+    };
+    let mut out = TickOutput::default();
+    let mut wrench: Option<(Wrench, u64)> = None;
+    let mut tracked: Option<(softcatch_shm::ObjectObservation, u64)> = None;
+    let mut trigger: Option<ObjectObservation> = None;
+    let mut last_release_seq: Option<u64> = None;
+    let mut start_time: Option<f64> = None;
+    let mut fault_since: Option<f64> = None;
+    let mut fault: Option<FaultReason> = None;
+    let mut end = EndReason::Interrupted;
+    let mut late_ticks = 0u64;
+    let (mut rate_sum, mut rate_n, mut rate_min) = (0.0, 0u64, f64::INFINITY);
+    let (mut sent, mut refused_logs) = (0u64, 0u64);
+    let mut last_robot_time = 0.0;
+    let wall = Instant::now();
+    let result = robot.control_torques(
+        |state, period| {
+            let t0 = Instant::now();
+            let now_ns = clock.now_ns();
+            let s = core_state(model, state, &ee_in_flange);
+            let t_robot = s.time;
+            let loop_time = t_robot - *start_time.get_or_insert(t_robot);
+            last_robot_time = t_robot;
+            if period.as_millis() > 1 {
+                late_ticks += 1;
+            }
+            if timing.ticks >= 100 {
+                let r = state.control_command_success_rate;
+                rate_sum += r;
+                rate_n += 1;
+                rate_min = rate_min.min(r);
+            }
+
+            // The freshest samples; a channel error keeps the previous one (it ages out).
+            if let Ok(Some(w)) = io.wrench.latest()
+                && w.is_usable()
+            {
+                let f = Wrench {
+                    force: w.force.into(),
+                    torque: w.torque.into(),
+                };
+                wrench = Some((f, w.header.stamp_ns));
+            }
+            // Samples older than the core accepts (a tracker's history from before this run)
+            // are not taken: they would start a catch only to fault it.
+            if let Ok(Some(x)) = io.object.latest()
+                && x.is_valid()
+                && age(now_ns, x.header.stamp_ns) <= o.catcher.object_max_age
+            {
+                tracked = Some((x, x.header.stamp_ns));
+            }
+            if let Ok(Some(r)) = io.release.latest()
+                && r.is_valid()
+                && last_release_seq != Some(r.header.sequence)
+                && age(now_ns, r.release_ns) <= RELEASE_MAX_AGE
+            {
+                last_release_seq = Some(r.header.sequence);
+                trigger = ObjectObservation::released(
+                    r.position.into(),
+                    t_robot - age(now_ns, r.release_ns),
+                )
+                .ok();
+            }
+            if let Some(d) = o.virtual_drop
+                && trigger.is_none()
+                && loop_time >= d.after
+            {
+                let above = s.ee_pose.position + nalgebra::Vector3::new(0.0, 0.0, d.height);
+                trigger = ObjectObservation::released(above, t_robot).ok();
+            }
+
+            let in_flight = matches!(catcher.phase(), Phase::Idle | Phase::PreCatch);
+            let object = if !in_flight {
+                None
+            } else if let Some((x, stamp)) = tracked {
+                Ballistic::new(x.position.into(), x.velocity.into(), GRAVITY)
+                    .ok()
+                    .map(|ballistic| ObjectObservation {
+                        ballistic,
+                        time: t_robot - age(now_ns, stamp),
+                    })
+            } else {
+                trigger.and_then(|t| t.at(t_robot))
+            };
+            // No sample yet: an ancient stamp, so the core faults rather than guesses.
+            let (w, wrench_time) = match wrench {
+                Some((w, stamp)) => (w, t_robot - age(now_ns, stamp)),
+                None => (Wrench::default(), t_robot - 1e9),
+            };
+            let input = TickInput {
+                robot: s,
+                wrench: w,
+                wrench_time,
+                object,
+            };
+            let status = catcher.step(&input, &mut out);
+            if let Status::Fault(reason) = status {
+                fault.get_or_insert(reason);
+            }
+
+            let elapsed = t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+            let record = controller_log(&out.log, &s.ee_pose.orientation, now_ns, elapsed);
+            match io.log.send(record) {
+                Ok(_) => sent += 1,
+                Err(_) => refused_logs += 1,
+            }
+            if sent % 10 == 0 {
+                let _ = io.log.notify();
+            }
+
+            let mut finish = false;
+            if stop.load(Ordering::Relaxed) {
+                end = EndReason::Interrupted;
+                finish = true;
+            }
+            if let Some(d) = o.duration
+                && loop_time >= d
+            {
+                end = EndReason::Duration;
+                finish = true;
+            }
+            if matches!(status, Status::Fault(_)) {
+                let since = *fault_since.get_or_insert(t_robot);
+                if t_robot - since >= o.robot.fault_timeout {
+                    end = EndReason::FaultTimeout;
+                    finish = true;
+                }
+            }
+            let mut torques = Torques::new(out.torque.into());
+            torques.motion_finished = finish;
+            timing.record(t0.elapsed().as_nanos() as u64);
+            torques
+        },
+        true,
+        o.robot.cutoff_frequency,
+    );
+    let _ = io.log.notify();
+    let wall_time = wall.elapsed().as_secs_f64();
+    result.map_err(|e| match e {
+        FrankaError::Network(_) | FrankaError::Protocol(_) => {
+            RunError::Connect(format!("during the catching loop: {}", franka_err(&e)))
+        }
+        other => RunError::Control(franka_err(&other)),
+    })?;
+    Ok(RunReport {
+        fci_version: "",
+        ticks: timing.ticks,
+        robot_time: last_robot_time - start_time.unwrap_or(last_robot_time),
+        wall_time,
+        callback_us: (
+            timing.quantile(0.5),
+            timing.quantile(0.99),
+            timing.max_ns as f64 * 1e-3,
+        ),
+        late_ticks,
+        success_rate: (
+            if rate_n > 0 {
+                rate_sum / rate_n as f64
+            } else {
+                f64::NAN
+            },
+            rate_min,
+        ),
+        final_phase: catcher.phase(),
+        fault,
+        end,
+        log_records: (sent, refused_logs),
+        reflexes: Vec::new(),
+        final_mode: String::new(),
+        start_error: 0.0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use softcatch_fixtures::plant::{Plant, PlantConfig};
+
+    /// franka-rs's FR3 model evaluated at the plate (flange ∘ our tool transform) against the
+    /// fixture's own Panda kinematics at the catching pose: the two arms share their kinematics,
+    /// so pose and Jacobian must agree; the FR3's masses differ from the Panda's, so the mass
+    /// matrix only has to be symmetric positive definite and of the same size.
+    #[test]
+    fn the_plate_frame_matches_the_fixture_kinematics() {
+        let model = franka::Model::from_urdf(franka::model::FR3_URDF).unwrap();
+        let plant = Plant::new(PlantConfig::default()).unwrap();
+        let fixture = plant.observation().robot;
+        let config = RobotConfig::default();
+        let state = franka::RobotState {
+            q: fixture.q.into(),
+            ..Default::default()
+        };
+        let s = core_state(&model, &state, &config.ee_in_flange);
+        let dp = (s.ee_pose.position - fixture.ee_pose.position).norm();
+        let dr = s.ee_pose.orientation.angle_to(&fixture.ee_pose.orientation);
+        assert!(dp < 1e-6, "plate position differs by {dp} m");
+        assert!(dr < 1e-6, "plate orientation differs by {dr} rad");
+        let dj = (s.jacobian - fixture.jacobian).abs().max();
+        assert!(dj < 1e-6, "Jacobians differ by {dj}");
+        assert!((s.mass - s.mass.transpose()).abs().max() < 1e-12);
+        assert!(
+            s.mass.cholesky().is_some(),
+            "mass matrix not positive definite"
+        );
+        let ratio = s.mass.trace() / fixture.mass.trace();
+        assert!(
+            (0.5..2.0).contains(&ratio),
+            "mass matrices of another scale: {ratio}"
+        );
+        // The plate faces up at the catching pose.
+        let up = s.ee_pose.orientation * nalgebra::Vector3::z();
+        assert!(up.z > 1.0 - 1e-6, "plate normal {up:?}");
+    }
+
+    #[test]
+    fn a_non_orthonormal_pose_becomes_nan_and_faults_the_core() {
+        let model = franka::Model::from_urdf(franka::model::FR3_URDF).unwrap();
+        let state = franka::RobotState::default();
+        let mut bad = RobotConfig::default().ee_in_flange;
+        bad[0] = 2.0; // a scaled x axis
+        let s = core_state(&model, &state, &bad);
+        assert_eq!(
+            s.validate(),
+            Err(softcatch_core::InputError::NonFinite {
+                field: "robot_state.ee_pose"
+            })
+        );
+    }
+
+    #[test]
+    fn ages_map_host_stamps_onto_the_robot_clock() {
+        assert_eq!(age(2_000_000_000, 1_500_000_000), 0.5);
+        assert!(
+            age(1_000, 2_000) < 0.0,
+            "a stamp from the future has a negative age"
+        );
+        let mut t = Timing {
+            histogram: Box::new([0; HISTOGRAM_BINS]),
+            max_ns: 0,
+            ticks: 0,
+        };
+        for us in 1..=100u64 {
+            t.record(us * 1000 + 300);
+        }
+        t.record(5_000_000);
+        assert_eq!(t.quantile(0.5), 51.5);
+        assert_eq!(t.max_ns, 5_000_000);
+        assert_eq!(t.quantile(1.0), (HISTOGRAM_BINS - 1) as f64 + 0.5);
+    }
+
+    #[test]
+    fn exit_codes_are_distinct() {
+        let codes = [
+            RunError::Channels(String::new()).exit_code(),
+            RunError::NoSensor(String::new()).exit_code(),
+            RunError::Connect(String::new()).exit_code(),
+            RunError::NotReady(String::new()).exit_code(),
+            RunError::Control(String::new()).exit_code(),
+            EXIT_FAULT_HOLD,
+        ];
+        for (i, a) in codes.iter().enumerate() {
+            assert!(*a > 2, "1 and 2 are taken by generic errors and usage");
+            for b in &codes[i + 1..] {
+                assert_ne!(a, b);
+            }
+        }
+        assert_eq!(
+            RunError::Refused(String::new()).exit_code(),
+            RunError::NotReady(String::new()).exit_code()
+        );
+    }
+}
