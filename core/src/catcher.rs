@@ -578,6 +578,9 @@ pub struct Catcher {
     slow_since: Option<f64>,
     stiffness: Matrix3<f64>,
     last_valid_pose: Pose,
+    /// The fault hold's pose is one the arm had (false after a fault before any valid tick,
+    /// until a tick brings a finite pose).
+    hold_set: bool,
     last_object: Option<ObjectObservation>,
     kmp_phase: f64,
     kmp_rate: f64,
@@ -620,6 +623,7 @@ impl Catcher {
             slow_since: None,
             stiffness: Matrix3::identity() * config.pre_catch_stiffness,
             last_valid_pose: Pose::default(),
+            hold_set: false,
             last_object: None,
             kmp_phase: 0.0,
             kmp_rate: 1.0,
@@ -646,6 +650,9 @@ impl Catcher {
         }
         if self.fault.is_none() {
             self.advance(input, out);
+        }
+        if self.fault.is_some() && !self.hold_set {
+            self.adopt_hold(&input.robot);
         }
         let (target, gains) = self.target();
         let control = self.controller.compute(&input.robot, &target, &gains);
@@ -806,9 +813,24 @@ impl Catcher {
     fn enter_fault(&mut self, reason: FaultReason) {
         self.fault = Some(reason);
         self.phase = Phase::Fault;
+        // Before the first valid tick there is no last valid pose (nor posture): the hold is
+        // taken from the first finite state instead (`adopt_hold`), never the default pose.
+        self.hold_set = self.started;
         self.desired = self.last_valid_pose;
         self.velocity = [0.0; 6];
         self.stiffness = Matrix3::identity() * self.config.fault_stiffness;
+    }
+
+    /// A fault before any valid tick: hold where the arm is, with its joints as the posture,
+    /// once a state with a finite pose and joint positions arrives. Until then the controller
+    /// sees a non-finite state and ramps its torque to zero.
+    fn adopt_hold(&mut self, s: &RobotState) {
+        if s.ee_pose.is_finite() && s.q.iter().all(|x| x.is_finite()) {
+            self.desired = s.ee_pose;
+            self.last_valid_pose = s.ee_pose;
+            self.posture = s.q;
+            self.hold_set = true;
+        }
     }
 
     /// The phase logic of a valid tick: transitions and the desired motion.

@@ -429,3 +429,44 @@ fn a_release_trigger_propagates_as_free_fall() {
     assert_eq!(now.position.xy(), p0.xy());
     assert!(ObjectObservation::released(p0, f64::NAN).is_err());
 }
+
+/// A fault on the very first tick (here: no wrench stream yet, or a NaN pose first) must hold
+/// the arm where it is — there is no last valid pose yet, and the default pose (the base
+/// origin) or the zero posture would pull the arm across the workspace.
+#[test]
+fn a_fault_before_the_first_valid_tick_holds_where_the_arm_is() {
+    for nan_first in [false, true] {
+        let mut config = PlantConfig::default();
+        // No ball on the plate: only the hold is under test.
+        config.ball0.position.z += 100.0;
+        let mut plant = Plant::new(config).unwrap();
+        let mut c = catcher(Method::VmVic, &config);
+        let mut out = TickOutput::default();
+        let mut obs = *plant.observation();
+        let start = obs.robot.ee_pose.position;
+        let mut worst = 0.0f64;
+        for tick in 0..1500 {
+            let mut i = input(&obs, false);
+            i.wrench_time = i.robot.time - 1.0; // a stream that never came
+            if nan_first && tick < 3 {
+                i.robot.ee_pose.position.x = f64::NAN;
+            }
+            let status = c.step(&i, &mut out);
+            assert!(
+                matches!(status, Status::Fault(_)),
+                "tick {tick}: {status:?}"
+            );
+            if nan_first && tick < 3 {
+                assert_eq!(out.torque, Vector7::zeros(), "no pose yet: no torque");
+            } else {
+                let d = (out.desired_pose.position - start).norm();
+                assert!(d < 1e-3, "tick {tick}: hold target {d} m from the arm");
+            }
+            obs = *plant.step(Some(&out.torque));
+            assert_eq!(obs.status, RunStatus::Running, "tick {tick}");
+            worst = worst.max((obs.truth.ee_pose.position - start).norm());
+        }
+        println!("nan first {nan_first}: drift {:.2} mm", worst * 1e3);
+        assert!(worst < 1e-3, "the arm moved {worst} m in the hold");
+    }
+}
