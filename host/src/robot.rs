@@ -422,6 +422,60 @@ fn mode_name(mode: RobotMode) -> String {
     format!("{mode:?}")
 }
 
+/// Connects to the robot at `address` (FR3 over FCI v10, else Panda/FER over v5).
+pub fn connect(address: &str, realtime: Realtime) -> Result<Robot, RunError> {
+    let realtime = match realtime {
+        Realtime::Enforce => RealtimeConfig::Enforce,
+        Realtime::Ignore => RealtimeConfig::Ignore,
+    };
+    Robot::with_options(address, RobotOptions::new(realtime)).map_err(|e| {
+        let hint = match e {
+            FrankaError::Realtime(_) => {
+                " (a real-time kernel and permission to set SCHED_FIFO are needed; \
+                 `--realtime ignore` runs without, for simulators only)"
+            }
+            _ => "",
+        };
+        RunError::Connect(format!("{address}: {}{hint}", franka_err(&e)))
+    })
+}
+
+/// Refuses a robot that is not Idle, naming its mode, its errors and what to do; with
+/// `recover`, a reflex is cleared first by the robot's automatic error recovery.
+pub fn ensure_ready(robot: &Robot, address: &str, recover: bool) -> Result<(), RunError> {
+    let mut state = robot.read_once().map_err(refused("read state"))?;
+    if state.robot_mode == RobotMode::Reflex && recover {
+        robot
+            .automatic_error_recovery()
+            .map_err(refused("automatic error recovery"))?;
+        state = robot.read_once().map_err(refused("read state"))?;
+    }
+    let mode = state.robot_mode;
+    if mode == RobotMode::Idle {
+        return Ok(());
+    }
+    let hint = match mode {
+        RobotMode::Reflex => "run again with --recover to clear the reflex",
+        RobotMode::UserStopped => "release the user stop (external enabling device)",
+        RobotMode::Guiding => "leave hand-guiding mode",
+        RobotMode::Move => "another motion is running; stop it first",
+        _ => "bring the robot to Idle in Desk (joints unlocked, FCI active)",
+    };
+    let mut errors = String::new();
+    for (what, list) in [
+        ("current errors", state.current_errors.names()),
+        ("last motion errors", state.last_motion_errors.names()),
+    ] {
+        if !list.is_empty() {
+            errors.push_str(&format!("; {what}: {}", list.join(", ")));
+        }
+    }
+    Err(RunError::NotReady(format!(
+        "the robot at {address} is in mode {} (needs Idle){errors}; {hint}",
+        mode_name(mode)
+    )))
+}
+
 /// Connects, prepares the robot and runs the catching loop until `stop`, the duration or the
 /// fault timeout. `stop` is set by the caller's signal handler.
 pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunError> {
@@ -458,53 +512,13 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     )?;
 
     // 3. The robot, idle.
-    let realtime = match o.realtime {
-        Realtime::Enforce => RealtimeConfig::Enforce,
-        Realtime::Ignore => RealtimeConfig::Ignore,
-    };
-    let robot = Robot::with_options(&o.address, RobotOptions::new(realtime)).map_err(|e| {
-        let hint = match e {
-            FrankaError::Realtime(_) => {
-                " (a real-time kernel and permission to set SCHED_FIFO are needed; \
-                 `--realtime ignore` runs without, for simulators only)"
-            }
-            _ => "",
-        };
-        RunError::Connect(format!("{}: {}{hint}", o.address, franka_err(&e)))
-    })?;
+    let robot = connect(&o.address, o.realtime)?;
     let version = robot.fci_version();
     let fci_version = match version {
         FciVersion::V5 => "v5 (Panda/FER)",
         FciVersion::V10 => "v10 (FR3)",
     };
-    let state = robot.read_once().map_err(refused("read state"))?;
-    let mut mode = state.robot_mode;
-    if mode == RobotMode::Reflex && o.recover {
-        robot
-            .automatic_error_recovery()
-            .map_err(refused("automatic error recovery"))?;
-        mode = robot.read_once().map_err(refused("read state"))?.robot_mode;
-    }
-    if mode != RobotMode::Idle {
-        let errors = state.current_errors.names();
-        let hint = match mode {
-            RobotMode::Reflex => "run again with --recover to clear the reflex".to_owned(),
-            RobotMode::UserStopped => "release the user stop (external enabling device)".to_owned(),
-            RobotMode::Guiding => "leave hand-guiding mode".to_owned(),
-            RobotMode::Move => "another motion is running; stop it first".to_owned(),
-            _ => "bring the robot to Idle in Desk (joints unlocked, FCI active)".to_owned(),
-        };
-        let errors = if errors.is_empty() {
-            String::new()
-        } else {
-            format!("; current errors: {}", errors.join(", "))
-        };
-        return Err(RunError::NotReady(format!(
-            "the robot at {} is in mode {} (needs Idle){errors}; {hint}",
-            o.address,
-            mode_name(mode)
-        )));
-    }
+    ensure_ready(&robot, &o.address, o.recover)?;
 
     // 4. Thresholds and load.
     let k = &o.robot.collision;
@@ -603,7 +617,6 @@ fn catching_loop(
     let result = robot.control_torques(
         |state, period| {
             let t0 = Instant::now();
-            let now_ns = clock.now_ns();
             let s = core_state(model, state, &ee_in_flange);
             let t_robot = s.time;
             let loop_time = t_robot - *start_time.get_or_insert(t_robot);
@@ -628,15 +641,21 @@ fn catching_loop(
                 };
                 wrench = Some((f, w.header.stamp_ns));
             }
+            let object_sample = io.object.latest();
+            let release_sample = io.release.latest();
+            // The host clock after the reads: every sample taken was stamped before it, so no
+            // age comes out negative (a sample published between an earlier clock reading and
+            // the read would look like one from the future, which the core refuses).
+            let now_ns = clock.now_ns();
             // Samples older than the core accepts (a tracker's history from before this run)
             // are not taken: they would start a catch only to fault it.
-            if let Ok(Some(x)) = io.object.latest()
+            if let Ok(Some(x)) = object_sample
                 && x.is_valid()
                 && age(now_ns, x.header.stamp_ns) <= o.catcher.object_max_age
             {
                 tracked = Some((x, x.header.stamp_ns));
             }
-            if let Ok(Some(r)) = io.release.latest()
+            if let Ok(Some(r)) = release_sample
                 && r.is_valid()
                 && last_release_seq != Some(r.header.sequence)
                 && age(now_ns, r.release_ns) <= RELEASE_MAX_AGE

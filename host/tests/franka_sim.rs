@@ -8,8 +8,9 @@
 
 mod common;
 
+use std::process::Stdio;
 use std::sync::Mutex;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use common::{col, fake_wrench, logger, read_log, softcatch, temp_dir};
 use softcatch_shm::ipc::unique_test_prefix;
@@ -33,16 +34,32 @@ struct Run {
     rows: Vec<Vec<f64>>,
 }
 
-/// `softcatch run` on the simulator with a stand-in sensor publishing for `sensor_seconds`
-/// and the logger recording; returns the report and the log.
-fn run(name: &str, sensor_seconds: f64, args: &[&str]) -> Run {
+/// When the stand-in sensor stops.
+#[derive(Clone, Copy)]
+enum Sensor {
+    /// Publishes throughout.
+    Live,
+    /// Killed once the logger has written this many records of the catching loop (a sensor
+    /// bridge that dies mid-run).
+    DiesAfter(usize),
+}
+
+fn log_lines(path: &std::path::Path) -> usize {
+    std::fs::read_to_string(path)
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+/// `softcatch run` on the simulator with a stand-in sensor and the logger recording; returns
+/// the report and the log.
+fn run(name: &str, sensor: Sensor, args: &[&str]) -> Run {
     let _one = ONE_CLIENT.lock().unwrap_or_else(|e| e.into_inner());
     let dir = temp_dir(name);
     let prefix = unique_test_prefix();
     let log_path = dir.join("log.csv");
     let logger = logger(&prefix, &log_path);
-    let _sensor = fake_wrench(&prefix, sensor_seconds);
-    let o = softcatch()
+    let mut fake = Some(fake_wrench(&prefix, 300.0));
+    let child = softcatch()
         .args([
             "run",
             "--robot",
@@ -53,8 +70,20 @@ fn run(name: &str, sensor_seconds: f64, args: &[&str]) -> Run {
         ])
         .args(["--prefix", &prefix])
         .args(args)
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .expect("run");
+    let run = common::Guard(Some(child));
+    if let Sensor::DiesAfter(records) = sensor {
+        let start = Instant::now();
+        while log_lines(&log_path) < records && start.elapsed() < Duration::from_secs(120) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        drop(fake.take());
+    }
+    let o = run.wait(Duration::from_secs(180));
+    drop(fake);
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
     let report = serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
     println!("{name}: exit {:?}\n{report:#}\n{stderr}", o.status.code());
@@ -152,7 +181,7 @@ const FAULT: f64 = 4.0;
 
 #[test]
 fn holds_the_start_pose_for_two_seconds() {
-    let r = run("sim-hold", 120.0, &["--duration", "2"]);
+    let r = run("sim-hold", Sensor::Live, &["--duration", "2"]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     r.assert_no_reflex();
     assert_eq!(r.report["fault"], serde_json::Value::Null);
@@ -162,7 +191,7 @@ fn holds_the_start_pose_for_two_seconds() {
     r.assert_every_tick_logged();
     assert!(r.column("phase").iter().all(|&p| p == IDLE));
     let worst = r.tracking_errors().into_iter().fold(0.0, f64::max);
-    println!("hold: worst pose error {:.2} mm", worst * 1e3);
+    println!("hold: worst pose error {:.1} µm", worst * 1e6);
     assert!(
         worst < 0.005,
         "held within {worst} m of the start pose (bound 5 mm)"
@@ -174,7 +203,7 @@ fn holds_the_start_pose_for_two_seconds() {
 fn tracks_the_plan_against_a_virtual_falling_object() {
     let r = run(
         "sim-precatch",
-        120.0,
+        Sensor::Live,
         &[
             "--duration",
             "1.5",
@@ -224,9 +253,9 @@ fn tracks_the_plan_against_a_virtual_falling_object() {
 
 #[test]
 fn a_dead_sensor_stream_ends_in_the_safe_hold_without_a_reflex() {
-    // The stand-in sensor stops 1 s after it started (about 0.5 s into the loop, after the
-    // start move); the run lasts long enough to hold for a while after that.
-    let r = run("sim-stale", 1.0, &["--duration", "30"]);
+    // The stand-in sensor dies 0.5 s into the catching loop; the run would last 30 s, but
+    // after `fault_timeout` (5 s) in the safe hold the motion is finished.
+    let r = run("sim-stale", Sensor::DiesAfter(500), &["--duration", "30"]);
     assert_eq!(
         r.code,
         Some(8),
@@ -236,6 +265,11 @@ fn a_dead_sensor_stream_ends_in_the_safe_hold_without_a_reflex() {
     r.assert_no_reflex();
     let fault = r.report["fault"].as_str().expect("a fault");
     assert!(fault.contains("StaleWrench"), "{fault}");
+    let robot_time = r.report["robot_time_s"].as_f64().unwrap();
+    assert!(
+        (5.0..8.0).contains(&robot_time),
+        "ended {robot_time} s into the loop: the fault timeout is 5 s after the fault"
+    );
     assert_eq!(r.report["final_phase"], "Fault");
     assert_eq!(r.report["end"], "FaultTimeout");
     r.assert_every_tick_logged();
@@ -244,6 +278,10 @@ fn a_dead_sensor_stream_ends_in_the_safe_hold_without_a_reflex() {
         .iter()
         .position(|&p| p == FAULT)
         .expect("Fault entered");
+    assert!(
+        first >= 400,
+        "the fault came at tick {first}, before the sensor died"
+    );
     assert!(
         phase[first..].iter().all(|&p| p == FAULT),
         "the fault latches"
@@ -261,4 +299,48 @@ fn a_dead_sensor_stream_ends_in_the_safe_hold_without_a_reflex() {
         .fold(0.0, f64::max);
     println!("stale: drift in the hold {:.2} mm", drift * 1e3);
     assert!(drift < 0.02, "drifted {drift} m in the hold");
+}
+
+/// (d) A robot in the wrong mode: the simulator's only non-Idle state a client can provoke is
+/// a reflex (it has no user stop or guiding mode), here a communication-constraints violation
+/// from a torque loop that stalls for 150 ms (needs `--enforce-comm-constraints`). The bridge
+/// refuses it by mode and reasons, and clears it only when asked.
+#[test]
+fn a_robot_in_reflex_is_refused_until_recovery_is_asked_for() {
+    use softcatch_host::robot::{Realtime, connect, ensure_ready};
+    let _one = ONE_CLIENT.lock().unwrap_or_else(|e| e.into_inner());
+    let address = sim_address();
+    let robot = connect(&address, Realtime::Ignore).expect("connect");
+    ensure_ready(&robot, &address, false).expect("idle at first");
+    let mut ticks = 0;
+    let stalled = robot.control_torques(
+        |_, _| {
+            ticks += 1;
+            if ticks == 50 {
+                std::thread::sleep(Duration::from_millis(150));
+            }
+            franka::Torques::new([0.0; 7])
+        },
+        true,
+        1000.0,
+    );
+    let e = stalled.expect_err(
+        "a 150 ms stall must abort the motion (is the simulator running with \
+         --enforce-comm-constraints?)",
+    );
+    println!("stall: {e}");
+    let e = ensure_ready(&robot, &address, false).expect_err("a robot in reflex is refused");
+    let m = e.to_string();
+    println!("refused: {m} (exit code {})", e.exit_code());
+    assert_eq!(e.exit_code(), 6);
+    assert!(m.contains("mode Reflex") && m.contains("--recover"), "{m}");
+    assert!(
+        m.contains("communication_constraints_violation"),
+        "the reasons: {m}"
+    );
+    ensure_ready(&robot, &address, true).expect("recovered on request");
+    assert_eq!(
+        robot.read_once().unwrap().robot_mode,
+        franka::RobotMode::Idle
+    );
 }
