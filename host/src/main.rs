@@ -116,11 +116,13 @@ enum Command {
     /// the wrench, object and release samples from the shared-memory channels; Ctrl-C ends the
     /// motion cleanly. Exit codes: 0 done, 2 bad usage or configuration, 3 channels, 4 no
     /// sensor stream, 5 connection, 6 robot not ready or a refused command, 7 reflex or control
-    /// exception, 8 finished in the controller's safe hold.
+    /// exception, 8 finished in the controller's safe hold, 130 interrupted during the start
+    /// move.
     Run(RunArgs),
     /// Publish a constant wrench on the wrench channel at a fixed rate: a stand-in sensor for
-    /// dry runs of `softcatch run` without an F/T sensor (no contact can be detected) and for
-    /// tests (`ipc` builds).
+    /// dry runs of `softcatch run` without an F/T sensor and for tests (`ipc` builds). Run
+    /// `run` with `--config fixtures/franka-sim/dry-run.toml` (a massless plate) beside it, or
+    /// the plate's own inertia, which a constant reading never shows, looks like a contact.
     FakeWrench(FakeWrenchArgs),
 }
 

@@ -109,12 +109,15 @@ pub enum RunError {
     Refused(String),
     /// The robot aborted the motion: a reflex or a control exception, with its reasons.
     Control(String),
+    /// Ctrl-C during the start move: it was finished where it was and no catching loop ran.
+    Interrupted,
 }
 
 impl RunError {
     /// The process exit code: 3 channels, 4 sensor, 5 connection, 6 robot not ready or a
-    /// refused command, 7 reflex or control exception (1 is any other error, 2 bad usage or
-    /// configuration, 8 a run that ended in the core's safe hold).
+    /// refused command, 7 reflex or control exception, 130 interrupted before the catching loop
+    /// (1 is any other error, 2 bad usage or configuration, 8 a run that ended in the core's
+    /// safe hold).
     pub fn exit_code(&self) -> u8 {
         match self {
             Self::Channels(_) => 3,
@@ -122,6 +125,7 @@ impl RunError {
             Self::Connect(_) => 5,
             Self::NotReady(_) | Self::Refused(_) => 6,
             Self::Control(_) => 7,
+            Self::Interrupted => 130,
         }
     }
 }
@@ -135,6 +139,10 @@ impl fmt::Display for RunError {
             Self::NotReady(m) => write!(f, "robot not ready: {m}"),
             Self::Refused(m) => write!(f, "the robot refused a command: {m}"),
             Self::Control(m) => write!(f, "the robot aborted the motion: {m}"),
+            Self::Interrupted => write!(
+                f,
+                "interrupted during the start move (finished where it was; no catching loop ran)"
+            ),
         }
     }
 }
@@ -542,9 +550,7 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     if stop.load(Ordering::Relaxed) {
-        return Err(RunError::Refused(
-            "interrupted before the catching loop started".to_owned(),
-        ));
+        return Err(RunError::Interrupted);
     }
     if start_error > o.robot.start_tolerance {
         return Err(RunError::Refused(format!(
@@ -862,6 +868,7 @@ mod tests {
             RunError::Connect(String::new()).exit_code(),
             RunError::NotReady(String::new()).exit_code(),
             RunError::Control(String::new()).exit_code(),
+            RunError::Interrupted.exit_code(),
             EXIT_FAULT_HOLD,
         ];
         for (i, a) in codes.iter().enumerate() {

@@ -3,7 +3,8 @@
 //! sets `SOFTCATCH_FRANKA_SIM`). One client at a time: the tests take a lock.
 //!
 //! (a) hold the start pose for 2 s, (b) a PreCatch run against a virtual falling object,
-//! (c) a sensor stream that stops → the core's safe hold, no reflex.
+//! (c) a sensor stream that stops → the core's safe hold, no reflex, (d) a robot in reflex is
+//! refused until recovery is asked for, (e) Ctrl-C finishes the motion cleanly.
 #![cfg(feature = "robot")]
 
 mod common;
@@ -42,6 +43,8 @@ enum Sensor {
     /// Killed once the logger has written this many records of the catching loop (a sensor
     /// bridge that dies mid-run).
     DiesAfter(usize),
+    /// Publishes throughout; `softcatch run` gets a SIGINT (Ctrl-C) after this many records.
+    InterruptAfter(usize),
 }
 
 fn log_lines(path: &std::path::Path) -> usize {
@@ -59,6 +62,10 @@ fn run(name: &str, sensor: Sensor, args: &[&str]) -> Run {
     let log_path = dir.join("log.csv");
     let logger = logger(&prefix, &log_path);
     let mut fake = Some(fake_wrench(&prefix, 300.0));
+    let dry_run = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../fixtures/franka-sim/dry-run.toml"
+    );
     let child = softcatch()
         .args([
             "run",
@@ -68,19 +75,28 @@ fn run(name: &str, sensor: Sensor, args: &[&str]) -> Run {
             "ignore",
             "--json",
         ])
-        .args(["--prefix", &prefix])
+        .args(["--prefix", &prefix, "--config", dry_run])
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("run");
     let run = common::Guard(Some(child));
-    if let Sensor::DiesAfter(records) = sensor {
+    if let Sensor::DiesAfter(records) | Sensor::InterruptAfter(records) = sensor {
         let start = Instant::now();
         while log_lines(&log_path) < records && start.elapsed() < Duration::from_secs(120) {
             std::thread::sleep(Duration::from_millis(5));
         }
-        drop(fake.take());
+        if let Sensor::DiesAfter(_) = sensor {
+            drop(fake.take());
+        } else {
+            let pid = run.0.as_ref().expect("running").id().to_string();
+            let killed = std::process::Command::new("kill")
+                .args(["-INT", &pid])
+                .status()
+                .expect("kill");
+            assert!(killed.success());
+        }
     }
     let o = run.wait(Duration::from_secs(180));
     drop(fake);
@@ -343,4 +359,17 @@ fn a_robot_in_reflex_is_refused_until_recovery_is_asked_for() {
         robot.read_once().unwrap().robot_mode,
         franka::RobotMode::Idle
     );
+}
+
+/// Ctrl-C ends the motion with `motion_finished` (no torque cut, no reflex), exit code 0.
+#[test]
+fn ctrl_c_finishes_the_motion_cleanly() {
+    let r = run("sim-ctrl-c", Sensor::InterruptAfter(1000), &[]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    r.assert_no_reflex();
+    assert_eq!(r.report["end"], "Interrupted");
+    assert_eq!(r.report["fault"], serde_json::Value::Null);
+    r.assert_every_tick_logged();
+    let ticks = r.report["ticks"].as_u64().unwrap();
+    assert!((1000..5000).contains(&ticks), "stopped after {ticks} ticks");
 }
