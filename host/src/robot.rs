@@ -392,7 +392,52 @@ fn limits_for(version: FciVersion) -> &'static RobotLimits {
     }
 }
 
-/// Moves to `goal` with a synchronised jerk-limited profile at `speed` of the joint limits.
+/// The start move: a synchronised jerk-limited joint profile (franka-rs's [`MultiOtg`]) at
+/// `speed` of the joint velocity, acceleration and jerk limits. On a stop request it is
+/// re-targeted where it is, so it brakes within the same limits instead of stopping the
+/// setpoint dead (which would break the acceleration limits and trip a reflex).
+struct StartMove {
+    otg: MultiOtg<7>,
+    goal: [f64; 7],
+    target: [f64; 7],
+}
+
+impl StartMove {
+    fn new(
+        from: [f64; 7],
+        goal: [f64; 7],
+        limits: &RobotLimits,
+        speed: f64,
+    ) -> Result<Self, FrankaError> {
+        let j = &limits.joint;
+        let axis = |i: usize| OtgLimits {
+            max_velocity: j.dq_max[i] * speed,
+            max_acceleration: j.ddq_max[i] * speed,
+            max_jerk: j.dddq_max[i] * speed,
+        };
+        let mut otg = MultiOtg::with_limits(from, std::array::from_fn(axis), true)?;
+        otg.set_target(goal)?;
+        Ok(Self {
+            otg,
+            goal,
+            target: goal,
+        })
+    }
+
+    /// The setpoint after `dt` s and whether the move is over (at rest on its target).
+    fn step(&mut self, dt: f64, stop: bool) -> ([f64; 7], bool) {
+        if stop && self.target == self.goal {
+            self.target = self.otg.position();
+            let _ = self.otg.set_target(self.target);
+        }
+        // A zero dt (the first call) leaves the profile where the robot is.
+        let q = self.otg.step(dt);
+        let at_rest = self.otg.axes().iter().all(|a| a.velocity().abs() < 1e-9);
+        (q, q == self.target && at_rest)
+    }
+}
+
+/// Moves to `goal` with a [`StartMove`] under the robot's joint impedance controller.
 fn move_to_start(
     robot: &Robot,
     limits: &RobotLimits,
@@ -401,22 +446,14 @@ fn move_to_start(
     stop: &AtomicBool,
 ) -> Result<(), RunError> {
     let state = robot.read_once().map_err(refused("read state"))?;
-    let j = &limits.joint;
-    let axis = |i: usize| OtgLimits {
-        max_velocity: j.dq_max[i] * speed,
-        max_acceleration: j.ddq_max[i] * speed,
-        max_jerk: j.dddq_max[i] * speed,
-    };
-    let mut otg = MultiOtg::with_limits(state.q_d, std::array::from_fn(axis), true)
-        .map_err(refused("start motion"))?;
-    otg.set_target(goal).map_err(refused("start motion"))?;
+    let mut start =
+        StartMove::new(state.q_d, goal, limits, speed).map_err(refused("start motion"))?;
     robot
         .control_joint_positions(
             |_, period| {
-                // The first call has a zero period; the profile then starts where the robot is.
-                let q = otg.step(period.as_secs_f64());
+                let (q, done) = start.step(period.as_secs_f64(), stop.load(Ordering::Relaxed));
                 let mut out = JointPositions::new(q);
-                out.motion_finished = q == goal || stop.load(Ordering::Relaxed);
+                out.motion_finished = done;
                 out
             },
             ControllerMode::JointImpedance,
@@ -858,6 +895,60 @@ mod tests {
         assert_eq!(t.quantile(0.5), 51.5);
         assert_eq!(t.max_ns, 5_000_000);
         assert_eq!(t.quantile(1.0), (HISTOGRAM_BINS - 1) as f64 + 0.5);
+    }
+
+    /// Runs a start move at 1 ms, stopping at `stop_at` s if given; checks every setpoint
+    /// against the scaled velocity and acceleration limits (finite differences) and returns
+    /// the final setpoint and the time it took.
+    fn start_move(stop_at: Option<f64>) -> ([f64; 7], f64) {
+        let limits = RobotLimits::for_model(RobotModel::Fr3);
+        let from = [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785];
+        let goal = RobotConfig::default().start_q;
+        let speed = 0.2;
+        let mut m = StartMove::new(from, goal, limits, speed).unwrap();
+        let dt = 1e-3;
+        let (mut q0, _) = m.step(0.0, false);
+        assert_eq!(q0, from, "the first setpoint is where the robot is");
+        let mut v0 = [0.0; 7];
+        let mut t = 0.0;
+        loop {
+            t += dt;
+            assert!(t < 60.0, "the move never finished");
+            let (q, done) = m.step(dt, stop_at.is_some_and(|s| t >= s));
+            for j in 0..7 {
+                let v = (q[j] - q0[j]) / dt;
+                let a = (v - v0[j]) / dt;
+                assert!(
+                    v.abs() <= limits.joint.dq_max[j] * speed * 1.001,
+                    "joint {j} v {v}"
+                );
+                assert!(
+                    a.abs() <= limits.joint.ddq_max[j] * speed * 1.01 + 1e-6,
+                    "joint {j} a {a}"
+                );
+                v0[j] = v;
+            }
+            q0 = q;
+            if done {
+                return (q, t);
+            }
+        }
+    }
+
+    #[test]
+    fn the_start_move_reaches_the_pose_within_the_scaled_limits() {
+        let (q, t) = start_move(None);
+        assert_eq!(q, RobotConfig::default().start_q);
+        println!("start move: {t:.2} s");
+    }
+
+    #[test]
+    fn a_stopped_start_move_brakes_within_the_limits_and_ends_at_rest() {
+        let (_, full) = start_move(None);
+        let (q, t) = start_move(Some(1.0));
+        println!("stopped at 1 s, at rest at {t:.3} s (full move {full:.2} s)");
+        assert!(t < 2.0 && t < full, "braking took until {t} s");
+        assert_ne!(q, RobotConfig::default().start_q);
     }
 
     #[test]
