@@ -42,7 +42,7 @@ use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_core::limits::{RobotLimits, RobotModel};
 use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::{Matrix6x7, Matrix7, Pose, RobotState, Vector7, Wrench};
-use softcatch_shm::ipc::{self, Channels, Publisher, Subscriber};
+use softcatch_shm::ipc::{self, Channels, Subscriber};
 use softcatch_shm::{ControllerLog, ReleaseTrigger, WrenchSample};
 
 use crate::config::RobotConfig;
@@ -192,8 +192,10 @@ pub struct RunReport {
     pub fault: Option<FaultReason>,
     /// Why the motion finished.
     pub end: EndReason,
-    /// Controller log records handed to the channel, and ones it refused.
+    /// Controller log records the callback queued, and ones the full queue dropped.
     pub log_records: (u64, u64),
+    /// Records the forwarder published on the controller log channel.
+    pub log_published: u64,
     /// Reflexes: the robot's `last_motion_errors` after the motion (empty: none).
     pub reflexes: Vec<&'static str>,
     /// Robot mode after the motion.
@@ -229,7 +231,8 @@ impl RunReport {
             "fault": self.fault.map(|f| format!("{f:?}")),
             "end": format!("{:?}", self.end),
             "log_records": self.log_records.0,
-            "log_refused": self.log_records.1,
+            "log_dropped": self.log_records.1,
+            "log_published": self.log_published,
             "reflexes": self.reflexes,
             "final_mode": self.final_mode,
             "start_error_rad": self.start_error,
@@ -305,6 +308,7 @@ fn age(now_ns: u64, stamp_ns: u64) -> f64 {
     (now_ns as f64 - stamp_ns as f64) * 1e-9
 }
 
+#[derive(Debug)]
 struct Timing {
     histogram: Box<[u32; HISTOGRAM_BINS]>,
     max_ns: u64,
@@ -333,17 +337,9 @@ impl Timing {
     }
 }
 
-/// The channels the loop reads and writes.
-struct Io {
-    wrench: Subscriber<WrenchSample>,
-    object: Subscriber<softcatch_shm::ObjectObservation>,
-    release: Subscriber<ReleaseTrigger>,
-    log: Publisher<ControllerLog>,
-}
-
 /// Waits until a usable wrench sample younger than the core's limit arrives.
 fn await_wrench(
-    io: &mut Io,
+    io: &mut TickChannels,
     max_age: f64,
     timeout: Duration,
     prefix: &str,
@@ -527,28 +523,7 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     let o = &options;
     // 2. Channels and a live sensor stream before anything moves.
     let channels = Channels::new(&o.prefix, "softcatch-run").map_err(ipc_err)?;
-    let mut io = Io {
-        wrench: channels
-            .wrench()
-            .map_err(ipc_err)?
-            .subscriber()
-            .map_err(ipc_err)?,
-        object: channels
-            .object()
-            .map_err(ipc_err)?
-            .subscriber()
-            .map_err(ipc_err)?,
-        release: channels
-            .release()
-            .map_err(ipc_err)?
-            .subscriber()
-            .map_err(ipc_err)?,
-        log: channels
-            .controller_log()
-            .map_err(ipc_err)?
-            .publisher()
-            .map_err(ipc_err)?,
-    };
+    let mut io = TickChannels::open(&channels)?;
     await_wrench(
         &mut io,
         o.catcher.wrench_max_age,
@@ -604,13 +579,16 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     } else {
         o.model.clone()
     };
-    let mut catcher = Box::new(
+    let catcher = Box::new(
         Catcher::new(config, model).map_err(|e| RunError::Refused(format!("controller: {e}")))?,
     );
     let franka_model = robot
         .load_model()
         .map_err(refused("load the robot model"))?;
-    let loop_result = catching_loop(&robot, &franka_model, &mut catcher, &mut io, o, &stop);
+    let mut tick = ControlTick::new(catcher, franka_model, o);
+    // Publishers that appeared during the start move are connected here, not in the loop.
+    io.update_connections()?;
+    let loop_result = catching_loop(&robot, &mut tick, &mut io, &o.prefix, &stop);
     let after = robot.read_once().ok();
     let reflexes = after
         .as_ref()
@@ -628,196 +606,362 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     Ok(report)
 }
 
+/// The body of the 1 kHz torque callback, with everything it keeps between ticks; public so
+/// it can be driven without a robot (the allocation test, benchmarks). [`ControlTick::tick`]
+/// allocates nothing, takes no lock and makes no blocking call.
+#[derive(Debug)]
+pub struct ControlTick {
+    catcher: Box<Catcher>,
+    model: franka::Model,
+    ee_in_flange: [f64; 16],
+    object_max_age: f64,
+    fault_timeout: f64,
+    duration: Option<f64>,
+    virtual_drop: Option<VirtualDrop>,
+    cutoff_frequency: f64,
+    clock: MonotonicClock,
+    timing: Timing,
+    out: TickOutput,
+    wrench: Option<(Wrench, u64)>,
+    tracked: Option<(softcatch_shm::ObjectObservation, u64)>,
+    trigger: Option<ObjectObservation>,
+    last_release_seq: Option<u64>,
+    start_time: Option<f64>,
+    fault_since: Option<f64>,
+    fault: Option<FaultReason>,
+    end: EndReason,
+    late_ticks: u64,
+    rate: (f64, u64, f64),
+    logs: (u64, u64),
+    last_robot_time: f64,
+}
+
+/// The channels the callback reads (its log records go through a [`LogQueue`]).
+#[derive(Debug)]
+pub struct TickChannels {
+    wrench: Subscriber<WrenchSample>,
+    object: Subscriber<softcatch_shm::ObjectObservation>,
+    release: Subscriber<ReleaseTrigger>,
+}
+
+impl TickChannels {
+    /// Subscribers of the wrench, object and release channels under the channels' prefix,
+    /// each read once so its connection to the publishers is made here (iceoryx2 maps a
+    /// publisher's segment, allocating, on the first receive after it appears).
+    pub fn open(channels: &Channels) -> Result<Self, RunError> {
+        let io = Self {
+            wrench: channels
+                .wrench()
+                .map_err(ipc_err)?
+                .subscriber()
+                .map_err(ipc_err)?,
+            object: channels
+                .object()
+                .map_err(ipc_err)?
+                .subscriber()
+                .map_err(ipc_err)?,
+            release: channels
+                .release()
+                .map_err(ipc_err)?
+                .subscriber()
+                .map_err(ipc_err)?,
+        };
+        io.update_connections()?;
+        Ok(io)
+    }
+
+    /// Connects every subscriber to the publishers that exist now (see [`Self::open`]); a
+    /// publisher that appears during the loop is connected, with a few allocations, by the
+    /// tick's first read after it.
+    pub fn update_connections(&self) -> Result<(), RunError> {
+        self.wrench.update_connections().map_err(ipc_err)?;
+        self.object.update_connections().map_err(ipc_err)?;
+        self.release.update_connections().map_err(ipc_err)
+    }
+}
+
+impl ControlTick {
+    /// The callback's state for `catcher`, the robot's `model` and the run's options.
+    pub fn new(catcher: Box<Catcher>, model: franka::Model, o: &RunOptions) -> Self {
+        Self {
+            catcher,
+            model,
+            ee_in_flange: o.robot.ee_in_flange,
+            object_max_age: o.catcher.object_max_age,
+            fault_timeout: o.robot.fault_timeout,
+            duration: o.duration,
+            virtual_drop: o.virtual_drop,
+            cutoff_frequency: o.robot.cutoff_frequency,
+            clock: MonotonicClock,
+            timing: Timing {
+                histogram: Box::new([0; HISTOGRAM_BINS]),
+                max_ns: 0,
+                ticks: 0,
+            },
+            out: TickOutput::default(),
+            wrench: None,
+            tracked: None,
+            trigger: None,
+            last_release_seq: None,
+            start_time: None,
+            fault_since: None,
+            fault: None,
+            end: EndReason::Interrupted,
+            late_ticks: 0,
+            rate: (0.0, 0, f64::INFINITY),
+            logs: (0, 0),
+            last_robot_time: 0.0,
+        }
+    }
+
+    /// The last tick's outputs.
+    pub fn output(&self) -> &TickOutput {
+        &self.out
+    }
+
+    /// One tick: the robot `state` and the `period` since the last one in, the torques out
+    /// (`motion_finished` set when the run is over: `stop`, the duration or the fault timeout);
+    /// the tick's log record goes into `log` (a full queue drops it and counts it).
+    pub fn tick(
+        &mut self,
+        io: &mut TickChannels,
+        log: &mut LogProducer<'_>,
+        state: &franka::RobotState,
+        period: franka::Duration,
+        stop: bool,
+    ) -> Torques {
+        let t0 = Instant::now();
+        let s = core_state(&self.model, state, &self.ee_in_flange);
+        let t_robot = s.time;
+        let loop_time = t_robot - *self.start_time.get_or_insert(t_robot);
+        self.last_robot_time = t_robot;
+        if period.as_millis() > 1 {
+            self.late_ticks += 1;
+        }
+        if self.timing.ticks >= 100 {
+            let r = state.control_command_success_rate;
+            self.rate.0 += r;
+            self.rate.1 += 1;
+            self.rate.2 = self.rate.2.min(r);
+        }
+
+        // The freshest samples; a channel error keeps the previous one (it ages out).
+        if let Ok(Some(w)) = io.wrench.latest()
+            && w.is_usable()
+        {
+            let f = Wrench {
+                force: w.force.into(),
+                torque: w.torque.into(),
+            };
+            self.wrench = Some((f, w.header.stamp_ns));
+        }
+        let object_sample = io.object.latest();
+        let release_sample = io.release.latest();
+        // The host clock after the reads: every sample taken was stamped before it, so no age
+        // comes out negative (a sample published between an earlier clock reading and the
+        // read would look like one from the future, which the core refuses).
+        let now_ns = self.clock.now_ns();
+        // Samples older than the core accepts (a tracker's history from before this run) are
+        // not taken: they would start a catch only to fault it.
+        if let Ok(Some(x)) = object_sample
+            && x.is_valid()
+            && age(now_ns, x.header.stamp_ns) <= self.object_max_age
+        {
+            self.tracked = Some((x, x.header.stamp_ns));
+        }
+        // A trigger without a position cannot say where the object falls from: ignored.
+        if let Ok(Some(r)) = release_sample
+            && r.is_valid()
+            && r.valid & ReleaseTrigger::VALID_POSITION != 0
+            && self.last_release_seq != Some(r.header.sequence)
+            && age(now_ns, r.release_ns) <= RELEASE_MAX_AGE
+        {
+            self.last_release_seq = Some(r.header.sequence);
+            self.trigger =
+                ObjectObservation::released(r.position.into(), t_robot - age(now_ns, r.release_ns))
+                    .ok();
+        }
+        if let Some(d) = self.virtual_drop
+            && self.trigger.is_none()
+            && loop_time >= d.after
+        {
+            let above = s.ee_pose.position + nalgebra::Vector3::new(0.0, 0.0, d.height);
+            self.trigger = ObjectObservation::released(above, t_robot).ok();
+        }
+
+        let in_flight = matches!(self.catcher.phase(), Phase::Idle | Phase::PreCatch);
+        let object = if !in_flight {
+            None
+        } else if let Some((x, stamp)) = self.tracked {
+            Ballistic::new(x.position.into(), x.velocity.into(), GRAVITY)
+                .ok()
+                .map(|ballistic| ObjectObservation {
+                    ballistic,
+                    time: t_robot - age(now_ns, stamp),
+                })
+        } else {
+            self.trigger.and_then(|t| t.at(t_robot))
+        };
+        // No sample yet: an ancient stamp, so the core faults rather than guesses.
+        let (w, wrench_time) = match self.wrench {
+            Some((w, stamp)) => (w, t_robot - age(now_ns, stamp)),
+            None => (Wrench::default(), t_robot - 1e9),
+        };
+        let input = TickInput {
+            robot: s,
+            wrench: w,
+            wrench_time,
+            object,
+        };
+        let status = self.catcher.step(&input, &mut self.out);
+        if let Status::Fault(reason) = status {
+            self.fault.get_or_insert(reason);
+        }
+
+        let elapsed = t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+        let record = controller_log(&self.out.log, &s.ee_pose.orientation, now_ns, elapsed);
+        match log.enqueue(record) {
+            Ok(()) => self.logs.0 += 1,
+            Err(_) => self.logs.1 += 1,
+        }
+
+        let mut finish = false;
+        if stop {
+            self.end = EndReason::Interrupted;
+            finish = true;
+        }
+        if let Some(d) = self.duration
+            && loop_time >= d
+        {
+            self.end = EndReason::Duration;
+            finish = true;
+        }
+        if matches!(status, Status::Fault(_)) {
+            let since = *self.fault_since.get_or_insert(t_robot);
+            if t_robot - since >= self.fault_timeout {
+                self.end = EndReason::FaultTimeout;
+                finish = true;
+            }
+        }
+        let mut torques = Torques::new(self.out.torque.into());
+        torques.motion_finished = finish;
+        self.timing.record(t0.elapsed().as_nanos() as u64);
+        torques
+    }
+
+    /// What the ticks so far measured (the robot-side fields left empty).
+    pub fn report(&self, wall_time: f64) -> RunReport {
+        let (sum, n, min) = self.rate;
+        RunReport {
+            fci_version: "",
+            ticks: self.timing.ticks,
+            robot_time: self.last_robot_time - self.start_time.unwrap_or(self.last_robot_time),
+            wall_time,
+            callback_us: (
+                self.timing.quantile(0.5),
+                self.timing.quantile(0.99),
+                self.timing.max_ns as f64 * 1e-3,
+            ),
+            late_ticks: self.late_ticks,
+            success_rate: (if n > 0 { sum / n as f64 } else { f64::NAN }, min),
+            final_phase: self.catcher.phase(),
+            fault: self.fault,
+            end: self.end,
+            log_records: self.logs,
+            log_published: 0,
+            reflexes: Vec::new(),
+            final_mode: String::new(),
+            start_error: 0.0,
+        }
+    }
+}
+
 fn catching_loop(
     robot: &Robot,
-    model: &franka::Model,
-    catcher: &mut Catcher,
-    io: &mut Io,
-    o: &RunOptions,
+    tick: &mut ControlTick,
+    io: &mut TickChannels,
+    prefix: &str,
     stop: &AtomicBool,
 ) -> Result<RunReport, RunError> {
-    let clock = MonotonicClock;
-    let ee_in_flange = o.robot.ee_in_flange;
-    let mut timing = Timing {
-        histogram: Box::new([0; HISTOGRAM_BINS]),
-        max_ns: 0,
-        ticks: 0,
-    };
-    let mut out = TickOutput::default();
-    let mut wrench: Option<(Wrench, u64)> = None;
-    let mut tracked: Option<(softcatch_shm::ObjectObservation, u64)> = None;
-    let mut trigger: Option<ObjectObservation> = None;
-    let mut last_release_seq: Option<u64> = None;
-    let mut start_time: Option<f64> = None;
-    let mut fault_since: Option<f64> = None;
-    let mut fault: Option<FaultReason> = None;
-    let mut end = EndReason::Interrupted;
-    let mut late_ticks = 0u64;
-    let (mut rate_sum, mut rate_n, mut rate_min) = (0.0, 0u64, f64::INFINITY);
-    let (mut sent, mut refused_logs) = (0u64, 0u64);
-    let mut last_robot_time = 0.0;
-    let wall = Instant::now();
-    let result = robot.control_torques(
-        |state, period| {
-            let t0 = Instant::now();
-            let s = core_state(model, state, &ee_in_flange);
-            let t_robot = s.time;
-            let loop_time = t_robot - *start_time.get_or_insert(t_robot);
-            last_robot_time = t_robot;
-            if period.as_millis() > 1 {
-                late_ticks += 1;
-            }
-            if timing.ticks >= 100 {
-                let r = state.control_command_success_rate;
-                rate_sum += r;
-                rate_n += 1;
-                rate_min = rate_min.min(r);
-            }
-
-            // The freshest samples; a channel error keeps the previous one (it ages out).
-            if let Ok(Some(w)) = io.wrench.latest()
-                && w.is_usable()
-            {
-                let f = Wrench {
-                    force: w.force.into(),
-                    torque: w.torque.into(),
-                };
-                wrench = Some((f, w.header.stamp_ns));
-            }
-            let object_sample = io.object.latest();
-            let release_sample = io.release.latest();
-            // The host clock after the reads: every sample taken was stamped before it, so no
-            // age comes out negative (a sample published between an earlier clock reading and
-            // the read would look like one from the future, which the core refuses).
-            let now_ns = clock.now_ns();
-            // Samples older than the core accepts (a tracker's history from before this run)
-            // are not taken: they would start a catch only to fault it.
-            if let Ok(Some(x)) = object_sample
-                && x.is_valid()
-                && age(now_ns, x.header.stamp_ns) <= o.catcher.object_max_age
-            {
-                tracked = Some((x, x.header.stamp_ns));
-            }
-            if let Ok(Some(r)) = release_sample
-                && r.is_valid()
-                && last_release_seq != Some(r.header.sequence)
-                && age(now_ns, r.release_ns) <= RELEASE_MAX_AGE
-            {
-                last_release_seq = Some(r.header.sequence);
-                trigger = ObjectObservation::released(
-                    r.position.into(),
-                    t_robot - age(now_ns, r.release_ns),
+    let mut queue: Box<LogQueue> = Box::default();
+    let (mut producer, consumer) = queue.split();
+    let finished = AtomicBool::new(false);
+    let cutoff = tick.cutoff_frequency;
+    let (result, wall_time, forwarded) = std::thread::scope(|scope| {
+        let forwarder = scope.spawn(|| forward_log(consumer, prefix, &finished));
+        let wall = Instant::now();
+        let result = robot.control_torques(
+            |state, period| {
+                tick.tick(
+                    io,
+                    &mut producer,
+                    state,
+                    period,
+                    stop.load(Ordering::Relaxed),
                 )
-                .ok();
-            }
-            if let Some(d) = o.virtual_drop
-                && trigger.is_none()
-                && loop_time >= d.after
-            {
-                let above = s.ee_pose.position + nalgebra::Vector3::new(0.0, 0.0, d.height);
-                trigger = ObjectObservation::released(above, t_robot).ok();
-            }
-
-            let in_flight = matches!(catcher.phase(), Phase::Idle | Phase::PreCatch);
-            let object = if !in_flight {
-                None
-            } else if let Some((x, stamp)) = tracked {
-                Ballistic::new(x.position.into(), x.velocity.into(), GRAVITY)
-                    .ok()
-                    .map(|ballistic| ObjectObservation {
-                        ballistic,
-                        time: t_robot - age(now_ns, stamp),
-                    })
-            } else {
-                trigger.and_then(|t| t.at(t_robot))
-            };
-            // No sample yet: an ancient stamp, so the core faults rather than guesses.
-            let (w, wrench_time) = match wrench {
-                Some((w, stamp)) => (w, t_robot - age(now_ns, stamp)),
-                None => (Wrench::default(), t_robot - 1e9),
-            };
-            let input = TickInput {
-                robot: s,
-                wrench: w,
-                wrench_time,
-                object,
-            };
-            let status = catcher.step(&input, &mut out);
-            if let Status::Fault(reason) = status {
-                fault.get_or_insert(reason);
-            }
-
-            let elapsed = t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
-            let record = controller_log(&out.log, &s.ee_pose.orientation, now_ns, elapsed);
-            match io.log.send(record) {
-                Ok(_) => sent += 1,
-                Err(_) => refused_logs += 1,
-            }
-            if sent % 10 == 0 {
-                let _ = io.log.notify();
-            }
-
-            let mut finish = false;
-            if stop.load(Ordering::Relaxed) {
-                end = EndReason::Interrupted;
-                finish = true;
-            }
-            if let Some(d) = o.duration
-                && loop_time >= d
-            {
-                end = EndReason::Duration;
-                finish = true;
-            }
-            if matches!(status, Status::Fault(_)) {
-                let since = *fault_since.get_or_insert(t_robot);
-                if t_robot - since >= o.robot.fault_timeout {
-                    end = EndReason::FaultTimeout;
-                    finish = true;
-                }
-            }
-            let mut torques = Torques::new(out.torque.into());
-            torques.motion_finished = finish;
-            timing.record(t0.elapsed().as_nanos() as u64);
-            torques
-        },
-        true,
-        o.robot.cutoff_frequency,
-    );
-    let _ = io.log.notify();
-    let wall_time = wall.elapsed().as_secs_f64();
+            },
+            true,
+            cutoff,
+        );
+        let wall_time = wall.elapsed().as_secs_f64();
+        finished.store(true, Ordering::Release);
+        let forwarded = forwarder
+            .join()
+            .unwrap_or_else(|_| Err("the log forwarding thread panicked".to_owned()));
+        (result, wall_time, forwarded)
+    });
     result.map_err(|e| match e {
         FrankaError::Network(_) | FrankaError::Protocol(_) => {
             RunError::Connect(format!("during the catching loop: {}", franka_err(&e)))
         }
         other => RunError::Control(franka_err(&other)),
     })?;
-    Ok(RunReport {
-        fci_version: "",
-        ticks: timing.ticks,
-        robot_time: last_robot_time - start_time.unwrap_or(last_robot_time),
-        wall_time,
-        callback_us: (
-            timing.quantile(0.5),
-            timing.quantile(0.99),
-            timing.max_ns as f64 * 1e-3,
-        ),
-        late_ticks,
-        success_rate: (
-            if rate_n > 0 {
-                rate_sum / rate_n as f64
-            } else {
-                f64::NAN
-            },
-            rate_min,
-        ),
-        final_phase: catcher.phase(),
-        fault,
-        end,
-        log_records: (sent, refused_logs),
-        reflexes: Vec::new(),
-        final_mode: String::new(),
-        start_error: 0.0,
-    })
+    let mut report = tick.report(wall_time);
+    report.log_published = forwarded.map_err(RunError::Channels)?;
+    Ok(report)
+}
+
+/// Records the callback hands to the log forwarder: 1024 absorb a 1 s stall of the forwarding
+/// thread at 1 kHz.
+pub const LOG_QUEUE: usize = 1024;
+
+/// The wait-free queue between the callback and the log forwarder.
+pub type LogQueue = heapless::spsc::Queue<ControllerLog, LOG_QUEUE>;
+
+/// The callback's end of the [`LogQueue`].
+pub type LogProducer<'a> = heapless::spsc::Producer<'a, ControllerLog>;
+
+/// The log forwarder: a thread of normal priority that moves the callback's records from the
+/// queue onto the controller log channel (iceoryx2 allocates a little per sent sample, which
+/// the real-time callback must not) and wakes the readers once per batch, every millisecond,
+/// until `finished` and the queue is empty. Returns the records published.
+fn forward_log(
+    mut queue: heapless::spsc::Consumer<'_, ControllerLog>,
+    prefix: &str,
+    finished: &AtomicBool,
+) -> Result<u64, String> {
+    let channels = Channels::new(prefix, "softcatch-run-log").map_err(|e| e.to_string())?;
+    let mut publisher = channels
+        .controller_log()
+        .and_then(|c| c.publisher())
+        .map_err(|e| e.to_string())?;
+    let mut published = 0u64;
+    loop {
+        let done = finished.load(Ordering::Acquire);
+        let mut batch = 0;
+        while let Some(record) = queue.dequeue() {
+            publisher.send(record).map_err(|e| e.to_string())?;
+            batch += 1;
+        }
+        if batch > 0 {
+            published += batch;
+            publisher.notify().map_err(|e| e.to_string())?;
+        }
+        if done && !queue.ready() {
+            return Ok(published);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 #[cfg(test)]

@@ -448,6 +448,16 @@ impl<T: Message + ZeroCopySend> Subscriber<T> {
         Ok(newest)
     }
 
+    /// Connects to publishers that appeared since the last call, taking nothing. iceoryx2
+    /// otherwise does this in the next receive, mapping each new publisher's data segment —
+    /// which allocates; a real-time reader calls this before its loop.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.inner
+            .has_samples()
+            .map(|_| ())
+            .map_err(|e| failed("update subscriber connections")(&e))
+    }
+
     /// Messages lost between those taken with [`Self::receive`] (sequence gaps: overflow or a
     /// publisher that sent while this subscriber was not connected).
     pub fn lost(&self) -> u64 {
