@@ -13,7 +13,7 @@ use std::process::Stdio;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{col, fake_wrench, logger, read_log, softcatch, temp_dir};
+use common::{col, fake_wrench, logger, read_log, softcatch_realtime, temp_dir};
 use softcatch_shm::ipc::unique_test_prefix;
 
 static ONE_CLIENT: Mutex<()> = Mutex::new(());
@@ -66,7 +66,7 @@ fn run(name: &str, sensor: Sensor, args: &[&str]) -> Run {
         env!("CARGO_MANIFEST_DIR"),
         "/../fixtures/franka-sim/dry-run.toml"
     );
-    let child = softcatch()
+    let child = softcatch_realtime()
         .args([
             "run",
             "--robot",
@@ -103,13 +103,11 @@ fn run(name: &str, sensor: Sensor, args: &[&str]) -> Run {
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
     let report = serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
     println!("{name}: exit {:?}\n{report:#}\n{stderr}", o.status.code());
-    let logged = logger.wait(Duration::from_secs(30));
+    // The logger ends 2 s after the last record; a run that never started logging leaves it
+    // waiting for a first one.
+    let logged = logger.wait_or_kill(Duration::from_secs(10));
     println!("logger: {}", String::from_utf8_lossy(&logged.stdout));
-    let (header, rows) = if log_path.exists() {
-        read_log(&log_path)
-    } else {
-        (Vec::new(), Vec::new())
-    };
+    let (header, rows) = read_log(&log_path);
     Run {
         code: o.status.code(),
         report,

@@ -19,6 +19,18 @@ impl Drop for Guard {
 }
 
 impl Guard {
+    /// Waits for the process to exit by itself, at most `timeout`, then kills it; the output
+    /// either way.
+    pub fn wait_or_kill(mut self, timeout: Duration) -> Output {
+        let mut child = self.0.take().expect("running");
+        let start = Instant::now();
+        while child.try_wait().expect("try_wait").is_none() && start.elapsed() < timeout {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = child.kill();
+        child.wait_with_output().expect("output")
+    }
+
     /// Waits for the process to exit by itself, at most `timeout`.
     pub fn wait(mut self, timeout: Duration) -> Output {
         let child = self.0.take().expect("running");
@@ -47,9 +59,32 @@ pub fn softcatch() -> Command {
     c
 }
 
+/// `softcatch` at SCHED_FIFO priority 50 through `chrt` where this user may do so (root in
+/// CI), as a robot's control process runs; otherwise at normal priority. On a loaded 2-core
+/// machine a normal-priority loop can miss 20 cycles in a row, which the simulator (like the
+/// robot) answers with a communication-constraints reflex.
+pub fn softcatch_realtime() -> Command {
+    static CHRT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let usable = *CHRT.get_or_init(|| {
+        Command::new("chrt")
+            .args(["-f", "50", "true"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    });
+    if !usable {
+        return softcatch();
+    }
+    let mut c = Command::new("chrt");
+    c.args(["-f", "50", env!("CARGO_BIN_EXE_softcatch")]);
+    c.env("IOX2_LOG_LEVEL", "Error");
+    c
+}
+
 /// `softcatch fake-wrench` on `prefix`, for `seconds` (then it stops: a dead sensor bridge).
 pub fn fake_wrench(prefix: &str, seconds: f64) -> Guard {
-    let child = softcatch()
+    let child = softcatch_realtime()
         .args(["fake-wrench", "--prefix", prefix, "--duration"])
         .arg(seconds.to_string())
         .stdout(Stdio::null())
@@ -79,16 +114,16 @@ pub fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
-/// The controller log CSV as (header, rows of numbers).
+/// The controller log CSV as (header, rows of numbers); empty if there is none.
 pub fn read_log(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).expect("log file");
+    let text = std::fs::read_to_string(path).unwrap_or_default();
     let mut lines = text.lines();
+    // An empty file (a run that never logged): no columns, no rows; the caller's assertions on
+    // the run's exit say why.
     let header: Vec<String> = lines
         .next()
-        .expect("header")
-        .split(',')
-        .map(str::to_owned)
-        .collect();
+        .map(|h| h.split(',').map(str::to_owned).collect())
+        .unwrap_or_default();
     let rows = lines
         .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
         .collect();
