@@ -27,7 +27,7 @@
 
 use std::fmt;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use franka::{
@@ -43,7 +43,7 @@ use softcatch_core::limits::{RobotLimits, RobotModel};
 use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::{Matrix6x7, Matrix7, Pose, RobotState, Vector7, Wrench};
 use softcatch_shm::ipc::{self, Channels, Subscriber};
-use softcatch_shm::{ControllerLog, ReleaseTrigger, WrenchSample};
+use softcatch_shm::{ControllerLog, HostState, HostStatus, ReleaseTrigger, WrenchSample};
 
 use crate::config::RobotConfig;
 use crate::netft::{Clock, MonotonicClock};
@@ -606,6 +606,48 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     Ok(report)
 }
 
+/// The callback's health counters, shared with the forwarder thread, which publishes them on
+/// the `host_status` channel ten times a second. Plain atomics: the callback never waits.
+#[derive(Debug, Default)]
+pub struct Health {
+    ticks: AtomicU64,
+    late_ticks: AtomicU64,
+    worst_step_ns: AtomicU64,
+    log_dropped: AtomicU64,
+    faults: AtomicU32,
+    state: AtomicU32,
+}
+
+impl Health {
+    /// The status record of these counters, stamped `now_ns`.
+    pub fn status(&self, now_ns: u64) -> HostStatus {
+        let mut faults = self.faults.load(Ordering::Relaxed);
+        if self.log_dropped.load(Ordering::Relaxed) > 0 {
+            faults |= HostStatus::FAULT_LOG_OVERFLOW;
+        }
+        HostStatus {
+            header: softcatch_shm::Header::new(now_ns, 0),
+            state: self.state.load(Ordering::Relaxed),
+            faults,
+            ticks: self.ticks.load(Ordering::Relaxed),
+            deadline_misses: self.late_ticks.load(Ordering::Relaxed),
+            lost_messages: self.log_dropped.load(Ordering::Relaxed),
+            worst_step_ns: self.worst_step_ns.load(Ordering::Relaxed),
+            pid: std::process::id(),
+            reserved: 0,
+        }
+    }
+}
+
+/// The host-status fault bit of a core fault.
+fn fault_bit(reason: &FaultReason) -> u32 {
+    match reason {
+        FaultReason::StaleWrench { .. } => HostStatus::FAULT_SENSOR_STALE,
+        FaultReason::StaleObject { .. } => HostStatus::FAULT_OBJECT_STALE,
+        _ => HostStatus::FAULT_ROBOT,
+    }
+}
+
 /// The body of the 1 kHz torque callback, with everything it keeps between ticks; public so
 /// it can be driven without a robot (the allocation test, benchmarks). [`ControlTick::tick`]
 /// allocates nothing, takes no lock and makes no blocking call.
@@ -634,6 +676,7 @@ pub struct ControlTick {
     rate: (f64, u64, f64),
     logs: (u64, u64),
     last_robot_time: f64,
+    health: Arc<Health>,
 }
 
 /// The channels the callback reads (its log records go through a [`LogQueue`]).
@@ -711,7 +754,13 @@ impl ControlTick {
             rate: (0.0, 0, f64::INFINITY),
             logs: (0, 0),
             last_robot_time: 0.0,
+            health: Arc::new(Health::default()),
         }
+    }
+
+    /// The health counters the ticks keep up to date.
+    pub fn health(&self) -> Arc<Health> {
+        Arc::clone(&self.health)
     }
 
     /// The last tick's outputs.
@@ -845,7 +894,22 @@ impl ControlTick {
         }
         let mut torques = Torques::new(self.out.torque.into());
         torques.motion_finished = finish;
-        self.timing.record(t0.elapsed().as_nanos() as u64);
+        let step_ns = t0.elapsed().as_nanos() as u64;
+        self.timing.record(step_ns);
+        let h = &self.health;
+        h.ticks.store(self.timing.ticks, Ordering::Relaxed);
+        h.late_ticks.store(self.late_ticks, Ordering::Relaxed);
+        h.worst_step_ns.fetch_max(step_ns, Ordering::Relaxed);
+        h.log_dropped.store(self.logs.1, Ordering::Relaxed);
+        let state = if finish {
+            HostState::Stopping
+        } else if let Some(reason) = &self.fault {
+            h.faults.fetch_or(fault_bit(reason), Ordering::Relaxed);
+            HostState::Fault
+        } else {
+            HostState::Running
+        };
+        h.state.store(state as u32, Ordering::Relaxed);
         torques
     }
 
@@ -885,10 +949,11 @@ fn catching_loop(
 ) -> Result<RunReport, RunError> {
     let mut queue: Box<LogQueue> = Box::default();
     let (mut producer, consumer) = queue.split();
-    let finished = AtomicBool::new(false);
+    let finished = &AtomicBool::new(false);
     let cutoff = tick.cutoff_frequency;
     let (result, wall_time, forwarded) = std::thread::scope(|scope| {
-        let forwarder = scope.spawn(|| forward_log(consumer, prefix, &finished));
+        let health = tick.health();
+        let forwarder = scope.spawn(move || forward_log(consumer, &health, prefix, finished));
         let wall = Instant::now();
         let result = robot.control_torques(
             |state, period| {
@@ -931,12 +996,17 @@ pub type LogQueue = heapless::spsc::Queue<ControllerLog, LOG_QUEUE>;
 /// The callback's end of the [`LogQueue`].
 pub type LogProducer<'a> = heapless::spsc::Producer<'a, ControllerLog>;
 
+/// How often the forwarder publishes the callback's [`Health`].
+pub const STATUS_PERIOD: Duration = Duration::from_millis(100);
+
 /// The log forwarder: a thread of normal priority that moves the callback's records from the
 /// queue onto the controller log channel (iceoryx2 allocates a little per sent sample, which
 /// the real-time callback must not) and wakes the readers once per batch, every millisecond,
-/// until `finished` and the queue is empty. Returns the records published.
-fn forward_log(
+/// until `finished` and the queue is empty; it also publishes `health` on the `host_status`
+/// channel every [`STATUS_PERIOD`] and once at the end. Returns the records published.
+pub fn forward_log(
     mut queue: heapless::spsc::Consumer<'_, ControllerLog>,
+    health: &Health,
     prefix: &str,
     finished: &AtomicBool,
 ) -> Result<u64, String> {
@@ -945,8 +1015,20 @@ fn forward_log(
         .controller_log()
         .and_then(|c| c.publisher())
         .map_err(|e| e.to_string())?;
+    let mut status = channels
+        .host_status()
+        .and_then(|c| c.publisher())
+        .map_err(|e| e.to_string())?;
+    let clock = MonotonicClock;
+    let mut last_status: Option<Instant> = None;
     let mut published = 0u64;
     loop {
+        if last_status.is_none_or(|t| t.elapsed() >= STATUS_PERIOD) {
+            status
+                .publish(health.status(clock.now_ns()))
+                .map_err(|e| e.to_string())?;
+            last_status = Some(Instant::now());
+        }
         let done = finished.load(Ordering::Acquire);
         let mut batch = 0;
         while let Some(record) = queue.dequeue() {
@@ -958,6 +1040,9 @@ fn forward_log(
             publisher.notify().map_err(|e| e.to_string())?;
         }
         if done && !queue.ready() {
+            status
+                .publish(health.status(clock.now_ns()))
+                .map_err(|e| e.to_string())?;
             return Ok(published);
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -1093,6 +1178,73 @@ mod tests {
         println!("stopped at 1 s, at rest at {t:.3} s (full move {full:.2} s)");
         assert!(t < 2.0 && t < full, "braking took until {t} s");
         assert_ne!(q, RobotConfig::default().start_q);
+    }
+
+    /// The forwarder publishes every queued record in order and the callback's health, with the
+    /// log overflow and the core's fault as status bits.
+    #[test]
+    fn the_forwarder_publishes_every_record_and_the_health() {
+        use softcatch_shm::ipc::test_messages;
+        ipc::init_logging();
+        let prefix = ipc::unique_test_prefix();
+        let channels = Channels::new(&prefix, "forwarder-test").unwrap();
+        let mut logs = channels.controller_log().unwrap().subscriber().unwrap();
+        let mut statuses = channels.host_status().unwrap().subscriber().unwrap();
+        let mut queue: Box<LogQueue> = Box::default();
+        let (mut producer, consumer) = queue.split();
+        let health = Health::default();
+        health.ticks.store(1234, Ordering::Relaxed);
+        health.late_ticks.store(3, Ordering::Relaxed);
+        health.log_dropped.store(2, Ordering::Relaxed);
+        health
+            .state
+            .store(HostState::Fault as u32, Ordering::Relaxed);
+        health.faults.store(
+            fault_bit(&FaultReason::StaleWrench { age: 0.1 }),
+            Ordering::Relaxed,
+        );
+        let finished = AtomicBool::new(false);
+        std::thread::scope(|scope| {
+            let forwarder = scope.spawn(|| forward_log(consumer, &health, &prefix, &finished));
+            for i in 1..=500u64 {
+                producer.enqueue(test_messages::controller_log(i)).unwrap();
+                if i % 50 == 0 {
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+            }
+            let (mut received, mut status, mut status_count) = (0u64, None, 0);
+            let start = Instant::now();
+            while (received < 500 || status_count < 3) && start.elapsed() < Duration::from_secs(5) {
+                while let Some(r) = logs.receive().unwrap() {
+                    received += 1;
+                    let mut expected = test_messages::controller_log(received);
+                    expected.header.sequence = received;
+                    assert_eq!(r, expected, "record {received}");
+                }
+                if let Some(s) = statuses.latest().unwrap() {
+                    status = Some(s);
+                    status_count += 1;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            finished.store(true, Ordering::Release);
+            assert_eq!(forwarder.join().unwrap(), Ok(500));
+            assert_eq!(received, 500);
+            assert_eq!(logs.lost(), 0);
+            let s = status.expect("a host status");
+            assert!(
+                status_count >= 3,
+                "statuses every 100 ms: {status_count} in {:?}",
+                start.elapsed()
+            );
+            assert_eq!((s.ticks, s.deadline_misses, s.lost_messages), (1234, 3, 2));
+            assert_eq!(s.state, HostState::Fault as u32);
+            assert_eq!(
+                s.faults,
+                HostStatus::FAULT_SENSOR_STALE | HostStatus::FAULT_LOG_OVERFLOW
+            );
+            assert_eq!(s.pid, std::process::id());
+        });
     }
 
     #[test]
