@@ -47,6 +47,20 @@ enum Sensor {
     InterruptAfter(usize),
 }
 
+/// Whether the guarded process has exited (without reaping it).
+fn exited(guard: &common::Guard) -> bool {
+    let Some(child) = guard.0.as_ref() else {
+        return true;
+    };
+    // /proc/PID/stat's third field is the state; Z is a zombie (exited, not yet reaped).
+    std::fs::read_to_string(format!("/proc/{}/stat", child.id()))
+        .map(|stat| {
+            stat.rsplit_once(") ")
+                .is_some_and(|(_, rest)| rest.starts_with('Z'))
+        })
+        .unwrap_or(true)
+}
+
 fn log_lines(path: &std::path::Path) -> usize {
     std::fs::read_to_string(path)
         .map(|t| t.lines().count().saturating_sub(1))
@@ -84,7 +98,12 @@ fn run(name: &str, sensor: Sensor, args: &[&str]) -> Run {
     let run = common::Guard(Some(child));
     if let Sensor::DiesAfter(records) | Sensor::InterruptAfter(records) = sensor {
         let start = Instant::now();
-        while log_lines(&log_path) < records && start.elapsed() < Duration::from_secs(120) {
+        // Until the loop has logged `records` ticks — or the run has ended without (its exit
+        // code and stderr then say why).
+        while log_lines(&log_path) < records
+            && !exited(&run)
+            && start.elapsed() < Duration::from_secs(120)
+        {
             std::thread::sleep(Duration::from_millis(5));
         }
         if let Sensor::DiesAfter(_) = sensor {
