@@ -5,7 +5,8 @@
 //! 2. The shared-memory channels are opened and a fresh wrench sample is awaited (no motion
 //!    without a live F/T stream).
 //! 3. Connect ([`franka::Robot`]; FR3 over FCI v10, Panda/FER over v5), read one state and
-//!    refuse a robot that is not idle — with `--recover`, a reflex is cleared first.
+//!    refuse a robot that is not idle — with `--recover`, a reflex is cleared first; build the
+//!    controller with that robot's limits and load its model.
 //! 4. Collision thresholds for catching, the tool's load.
 //! 5. A gentle joint motion to the start pose (franka-rs's jerk-limited [`franka::MultiOtg`]
 //!    under the robot's joint impedance controller).
@@ -15,7 +16,8 @@
 //!    [`Subscriber::latest`], builds the core's input from the robot state and the model
 //!    evaluated at the plate (flange ∘ the configured tool transform — never the robot's own
 //!    `O_T_EE`, whose frame differs between robots and franka-sim), and hands the log record
-//!    to the controller log channel.
+//!    to a wait-free queue that a normal-priority forwarder publishes on the controller log
+//!    channel, with the callback's health on `host_status`.
 //! 7. The motion ends cleanly (`motion_finished`) on Ctrl-C, at `--duration`, or when the core
 //!    has been in its safe hold for `fault_timeout`; a reflex or control exception is reported
 //!    with the robot's reasons.
@@ -539,6 +541,22 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
         FciVersion::V10 => "v10 (FR3)",
     };
     ensure_ready(&robot, &o.address, o.recover)?;
+    // The controller with this robot's limits and the robot's model, before anything moves.
+    let limits = limits_for(version);
+    let mut config = o.catcher;
+    config.controller.limits = *limits;
+    let model = if config.method == Method::FpIc {
+        None
+    } else {
+        o.model.clone()
+    };
+    let catcher = Box::new(
+        Catcher::new(config, model).map_err(|e| RunError::Refused(format!("controller: {e}")))?,
+    );
+    let franka_model = robot
+        .load_model()
+        .map_err(refused("load the robot model"))?;
+    let mut tick = ControlTick::new(catcher, franka_model, o);
 
     // 4. Thresholds and load.
     let k = &o.robot.collision;
@@ -552,7 +570,6 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     }
 
     // 5. The start pose.
-    let limits = limits_for(version);
     move_to_start(&robot, limits, o.robot.start_q, o.robot.start_speed, &stop)?;
     let state = robot.read_once().map_err(refused("read state"))?;
     let start_error = state
@@ -572,20 +589,6 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     }
 
     // 6. The catching loop.
-    let mut config = o.catcher;
-    config.controller.limits = *limits;
-    let model = if config.method == Method::FpIc {
-        None
-    } else {
-        o.model.clone()
-    };
-    let catcher = Box::new(
-        Catcher::new(config, model).map_err(|e| RunError::Refused(format!("controller: {e}")))?,
-    );
-    let franka_model = robot
-        .load_model()
-        .map_err(refused("load the robot model"))?;
-    let mut tick = ControlTick::new(catcher, franka_model, o);
     // Publishers that appeared during the start move are connected here, not in the loop.
     io.update_connections()?;
     let loop_result = catching_loop(&robot, &mut tick, &mut io, &o.prefix, &stop);
