@@ -474,24 +474,18 @@ impl RobotConfig {
             ));
         }
         let k = &self.collision;
-        let pairs = k
-            .lower_torque
-            .iter()
-            .zip(&k.upper_torque)
-            .map(|(l, u)| ("torque", *l, *u))
-            .chain(
-                k.lower_force
-                    .iter()
-                    .zip(&k.upper_force)
-                    .map(|(l, u)| ("force", *l, *u)),
-            );
-        for (i, (kind, lower, upper)) in pairs.enumerate() {
-            let i = if kind == "torque" { i } else { i - 7 };
-            if !(lower.is_finite() && upper.is_finite() && lower > 0.0 && lower <= upper) {
-                return Err(format!(
-                    "robot.collision: lower_{kind}[{i}] = {lower} and upper_{kind}[{i}] = {upper} \
-                     must be finite with 0 < lower <= upper"
-                ));
+        let sets: [(&str, &[f64], &[f64]); 2] = [
+            ("torque", &k.lower_torque, &k.upper_torque),
+            ("force", &k.lower_force, &k.upper_force),
+        ];
+        for (kind, lowers, uppers) in sets {
+            for (i, (&lower, &upper)) in lowers.iter().zip(uppers).enumerate() {
+                if !(lower.is_finite() && upper.is_finite() && lower > 0.0 && lower <= upper) {
+                    return Err(format!(
+                        "robot.collision: lower_{kind}[{i}] = {lower} and upper_{kind}[{i}] = \
+                         {upper} must be finite with 0 < lower <= upper"
+                    ));
+                }
             }
         }
         Ok(())

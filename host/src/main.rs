@@ -309,7 +309,14 @@ fn run_fake_wrench(a: &FakeWrenchArgs) -> Result<(), Box<dyn std::error::Error>>
     if force.iter().any(|f| !f.is_finite()) {
         return Err(format!("--force must be finite, got {force:?}").into());
     }
-    let period = positive_seconds("--rate (as 1/rate)", 1.0 / a.rate)?;
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        return Err(format!(
+            "--rate must be a positive number of samples per second, got {}",
+            a.rate
+        )
+        .into());
+    }
+    let period = std::time::Duration::from_secs_f64(1.0 / a.rate);
     let duration = a
         .duration
         .map(|d| positive_seconds("--duration", d))
@@ -853,17 +860,12 @@ struct LogArgs {
 #[cfg(feature = "ipc")]
 fn run_log(a: &LogArgs) -> Result<(), Box<dyn std::error::Error>> {
     use softcatch_host::logger::{LogSettings, record};
-    use std::time::Duration;
-    let seconds = |flag: &str, v: f64| -> Result<Duration, Box<dyn std::error::Error>> {
-        if v.is_finite() && v > 0.0 {
-            Ok(Duration::from_secs_f64(v))
-        } else {
-            Err(format!("{flag} must be positive, got {v}").into())
-        }
-    };
     let settings = LogSettings {
-        duration: a.duration.map(|d| seconds("--duration", d)).transpose()?,
-        until_silent: seconds("--until-silent", a.until_silent)?,
+        duration: a
+            .duration
+            .map(|d| positive_seconds("--duration", d))
+            .transpose()?,
+        until_silent: positive_seconds("--until-silent", a.until_silent)?,
     };
     let (log, wrench) = record(&a.prefix, &a.out, a.wrench.as_deref(), &settings, |name| {
         println!("logging {name}");

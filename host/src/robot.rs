@@ -42,14 +42,13 @@ use softcatch_core::catcher::{
 };
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_core::limits::{RobotLimits, RobotModel};
-use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::{Matrix6x7, Matrix7, Pose, RobotState, Vector7, Wrench};
 use softcatch_shm::ipc::{self, Channels, Subscriber};
 use softcatch_shm::{ControllerLog, HostState, HostStatus, ReleaseTrigger, WrenchSample};
 
 use crate::config::RobotConfig;
 use crate::netft::{Clock, MonotonicClock};
-use crate::sim_ipc::controller_log;
+use crate::sim_ipc::{controller_log, core_object, core_wrench};
 
 /// How the control thread is scheduled (franka-rs's [`RealtimeConfig`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -282,9 +281,7 @@ fn core_state(
     s: &franka::RobotState,
     ee_in_flange: &[f64; 16],
 ) -> RobotState {
-    const IDENTITY: [f64; 16] = [
-        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-    ];
+    use franka::robot_state::IDENTITY_TRANSFORM as IDENTITY;
     let pose = model.pose_q(Frame::EndEffector, &s.q, ee_in_flange, &IDENTITY);
     let jacobian = model.zero_jacobian_q(Frame::EndEffector, &s.q, ee_in_flange, &IDENTITY);
     let ee_pose = Pose::from_column_major("robot_state.ee_pose", &pose).unwrap_or_else(|_| {
@@ -461,10 +458,6 @@ fn move_to_start(
         .map_err(refused("move to the start pose"))
 }
 
-fn mode_name(mode: RobotMode) -> String {
-    format!("{mode:?}")
-}
-
 /// Connects to the robot at `address` (FR3 over FCI v10, else Panda/FER over v5).
 pub fn connect(address: &str, realtime: Realtime) -> Result<Robot, RunError> {
     let realtime = match realtime {
@@ -514,8 +507,7 @@ pub fn ensure_ready(robot: &Robot, address: &str, recover: bool) -> Result<(), R
         }
     }
     Err(RunError::NotReady(format!(
-        "the robot at {address} is in mode {} (needs Idle){errors}; {hint}",
-        mode_name(mode)
+        "the robot at {address} is in mode {mode:?} (needs Idle){errors}; {hint}"
     )))
 }
 
@@ -599,7 +591,7 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
         .unwrap_or_default();
     let final_mode = after
         .as_ref()
-        .map(|s| mode_name(s.robot_mode))
+        .map(|s| format!("{:?}", s.robot_mode))
         .unwrap_or_else(|| "unknown (state not readable)".to_owned());
     let mut report = loop_result?;
     report.fci_version = fci_version;
@@ -667,8 +659,8 @@ pub struct ControlTick {
     clock: MonotonicClock,
     timing: Timing,
     out: TickOutput,
-    wrench: Option<(Wrench, u64)>,
-    tracked: Option<(softcatch_shm::ObjectObservation, u64)>,
+    wrench: Option<WrenchSample>,
+    tracked: Option<softcatch_shm::ObjectObservation>,
     trigger: Option<ObjectObservation>,
     last_release_seq: Option<u64>,
     start_time: Option<f64>,
@@ -801,11 +793,7 @@ impl ControlTick {
         if let Ok(Some(w)) = io.wrench.latest()
             && w.is_usable()
         {
-            let f = Wrench {
-                force: w.force.into(),
-                torque: w.torque.into(),
-            };
-            self.wrench = Some((f, w.header.stamp_ns));
+            self.wrench = Some(w);
         }
         let object_sample = io.object.latest();
         let release_sample = io.release.latest();
@@ -819,7 +807,7 @@ impl ControlTick {
             && x.is_valid()
             && age(now_ns, x.header.stamp_ns) <= self.object_max_age
         {
-            self.tracked = Some((x, x.header.stamp_ns));
+            self.tracked = Some(x);
         }
         // A trigger without a position cannot say where the object falls from: ignored.
         if let Ok(Some(r)) = release_sample
@@ -844,19 +832,14 @@ impl ControlTick {
         let in_flight = matches!(self.catcher.phase(), Phase::Idle | Phase::PreCatch);
         let object = if !in_flight {
             None
-        } else if let Some((x, stamp)) = self.tracked {
-            Ballistic::new(x.position.into(), x.velocity.into(), GRAVITY)
-                .ok()
-                .map(|ballistic| ObjectObservation {
-                    ballistic,
-                    time: t_robot - age(now_ns, stamp),
-                })
+        } else if let Some(x) = &self.tracked {
+            core_object(x, t_robot - age(now_ns, x.header.stamp_ns))
         } else {
             self.trigger.and_then(|t| t.at(t_robot))
         };
         // No sample yet: an ancient stamp, so the core faults rather than guesses.
-        let (w, wrench_time) = match self.wrench {
-            Some((w, stamp)) => (w, t_robot - age(now_ns, stamp)),
+        let (w, wrench_time) = match &self.wrench {
+            Some(w) => (core_wrench(w), t_robot - age(now_ns, w.header.stamp_ns)),
             None => (Wrench::default(), t_robot - 1e9),
         };
         let input = TickInput {

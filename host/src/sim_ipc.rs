@@ -198,6 +198,26 @@ pub fn run_fixture(
     output.flush().map_err(io("robot link"))
 }
 
+/// The core's wrench from a wrench-channel sample (sensor frame, N and Nm).
+pub fn core_wrench(w: &WrenchSample) -> Wrench {
+    Wrench {
+        force: Vector3::from(w.force),
+        torque: Vector3::from(w.torque),
+    }
+}
+
+/// The core's object observation from an object-channel sample, as estimated at `time` (s, on
+/// the core's clock); `None` for a state the predictor refuses (non-finite).
+pub fn core_object(o: &softcatch_shm::ObjectObservation, time: f64) -> Option<ObjectObservation> {
+    Ballistic::new(
+        Vector3::from(o.position),
+        Vector3::from(o.velocity),
+        GRAVITY,
+    )
+    .ok()
+    .map(|ballistic| ObjectObservation { ballistic, time })
+}
+
 /// The core's log record as the shared-memory message. Flags beyond the message's own
 /// (`FLAG_*`) keep the core's bit positions (`log_flags`). The contact force is rotated into
 /// the sensor (EE) frame with `ee_orientation`.
@@ -359,27 +379,12 @@ pub fn run_controller(
             object = Some(o);
         }
         let in_flight = matches!(catcher.phase(), Phase::Idle | Phase::PreCatch);
-        let object_info = object.filter(|_| in_flight).and_then(|o| {
-            Ballistic::new(
-                Vector3::from(o.position),
-                Vector3::from(o.velocity),
-                GRAVITY,
-            )
-            .ok()
-            .map(|ballistic| ObjectObservation {
-                ballistic,
-                time: o.header.stamp_ns as f64 * 1e-9,
-            })
-        });
+        let object_info = object
+            .filter(|_| in_flight)
+            .and_then(|o| core_object(&o, o.header.stamp_ns as f64 * 1e-9));
         // No wrench sample yet: an ancient stamp, so the core faults rather than guess.
         let (w, wrench_time) = match wrench {
-            Some(w) => (
-                Wrench {
-                    force: Vector3::from(w.force),
-                    torque: Vector3::from(w.torque),
-                },
-                w.header.stamp_ns as f64 * 1e-9,
-            ),
+            Some(w) => (core_wrench(&w), w.header.stamp_ns as f64 * 1e-9),
             None => (Wrench::default(), -1e9),
         };
         let input = TickInput {

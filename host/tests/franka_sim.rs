@@ -124,7 +124,7 @@ fn run(name: &str, sensor: Sensor, args: &[&str]) -> Run {
     println!("{name}: exit {:?}\n{report:#}\n{stderr}", o.status.code());
     // The logger ends 2 s after the last record; a run that never started logging leaves it
     // waiting for a first one.
-    let logged = logger.wait_or_kill(Duration::from_secs(10));
+    let (logged, _) = logger.wait_or_kill(Duration::from_secs(10));
     println!("logger: {}", String::from_utf8_lossy(&logged.stdout));
     let (header, rows) = read_log(&log_path);
     Run {

@@ -19,37 +19,32 @@ impl Drop for Guard {
 }
 
 impl Guard {
-    /// Waits for the process to exit by itself, at most `timeout`, then kills it; the output
-    /// either way.
-    pub fn wait_or_kill(mut self, timeout: Duration) -> Output {
+    /// Waits for the process to exit by itself, at most `timeout`, then kills it; the output,
+    /// and whether it had to be killed.
+    pub fn wait_or_kill(mut self, timeout: Duration) -> (Output, bool) {
         let mut child = self.0.take().expect("running");
         let start = Instant::now();
-        while child.try_wait().expect("try_wait").is_none() && start.elapsed() < timeout {
-            std::thread::sleep(Duration::from_millis(20));
+        let mut exited = false;
+        while !exited && start.elapsed() < timeout {
+            exited = child.try_wait().expect("try_wait").is_some();
+            if !exited {
+                std::thread::sleep(Duration::from_millis(20));
+            }
         }
         let _ = child.kill();
-        child.wait_with_output().expect("output")
+        (child.wait_with_output().expect("output"), !exited)
     }
 
-    /// Waits for the process to exit by itself, at most `timeout`.
-    pub fn wait(mut self, timeout: Duration) -> Output {
-        let child = self.0.take().expect("running");
-        let start = Instant::now();
-        let mut child = child;
-        loop {
-            if child.try_wait().expect("try_wait").is_some() {
-                return child.wait_with_output().expect("output");
-            }
-            if start.elapsed() > timeout {
-                let _ = child.kill();
-                let out = child.wait_with_output().expect("output");
-                panic!(
-                    "process did not exit within {timeout:?}: {}",
-                    String::from_utf8_lossy(&out.stderr)
-                );
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
+    /// Waits for the process to exit by itself, at most `timeout`; panics with its stderr if
+    /// it had to be killed.
+    pub fn wait(self, timeout: Duration) -> Output {
+        let (out, killed) = self.wait_or_kill(timeout);
+        assert!(
+            !killed,
+            "process did not exit within {timeout:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out
     }
 }
 
