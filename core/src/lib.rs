@@ -13,6 +13,8 @@
 //! Modules:
 //! - [`types`]: poses, twists, wrenches and the per-tick robot state.
 //! - [`limits`]: the Franka Panda and FR3 limits with their sources.
+//! - [`capacity`]: the EE speed and acceleration the joint limits allow along a direction, and
+//!   the joint rates of a twist with the smallest peak ratio (the redundancy used).
 //! - [`impact`]: the rigid-body impact model (reflected mass, impulse, post-impact velocities).
 //! - [`predict`]: ballistic object prediction.
 //! - [`qp`]: the velocity-matching QP and its OSQP-style ADMM solver.
@@ -64,6 +66,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod capacity;
 pub mod catcher;
 pub mod contact;
 pub mod control;
