@@ -315,6 +315,30 @@ impl<const N: usize> Planner<N> {
         self.solvers.get(i)
     }
 
+    /// Sets the velocity and acceleration bounds of axis `i` (0–5) for the following plans, e.g.
+    /// from what the joint limits allow at the current configuration
+    /// ([`crate::capacity`]); the configuration's bounds hold until then.
+    pub fn set_rate_limits(
+        &mut self,
+        i: usize,
+        velocity_max: f64,
+        acceleration_max: f64,
+    ) -> Result<(), PlanError> {
+        let axis = AXIS_NAMES.get(i).copied().unwrap_or("?");
+        let solver = self
+            .solvers
+            .get_mut(i)
+            .ok_or(PlanError::Invalid(InputError::OutOfRange {
+                field: "axis",
+                value: i as f64,
+                min: 0.0,
+                max: (AXES - 1) as f64,
+            }))?;
+        solver
+            .set_rate_limits(velocity_max, acceleration_max)
+            .map_err(|error| PlanError::Axis { axis, error })
+    }
+
     /// The last plan.
     pub fn last_plan(&self) -> &Plan {
         &self.plan

@@ -558,3 +558,64 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
     println!("budget {budget}: the cold solve converged in plan {k}");
     assert!(k <= 4, "{k}");
 }
+
+#[test]
+fn rate_limits_changed_at_run_time_solve_the_problem_with_those_limits() {
+    // A warm solver whose bounds change mid-catch (as the catcher re-derives them from the
+    // arm each plan) must return what a solver built with the new bounds returns.
+    let ball = Ballistic::free_fall(Vector3::new(0.0, 0.0, 0.8175)).unwrap();
+    let mut warm = solver(z_axis(4e-3));
+    let (mut p, mut v) = (0.5, 0.0);
+    let mut active = 0;
+    for tick in 0..30 {
+        let t = 100 - tick;
+        let vo: Vec<f64> = (0..t)
+            .map(|k| ball.state_at((tick + k) as f64 * 4e-3).velocity.z)
+            .collect();
+        let po: Vec<f64> = (0..t)
+            .map(|k| ball.state_at((tick + k + 1) as f64 * 4e-3).position.z - 0.0475)
+            .collect();
+        let data = AxisData {
+            position: p,
+            velocity: v,
+            object_velocity: &vo,
+            object_position: &po,
+        };
+        // Bounds that grow and shrink along the catch, always above the current speed.
+        let vmax = 1.0 + 0.4 * (tick as f64 * 0.3).sin();
+        let amax = 7.0 + 2.0 * (tick as f64 * 0.2).cos();
+        warm.set_rate_limits(vmax, amax).unwrap();
+        if tick > 0 {
+            warm.shift(1);
+        }
+        assert!(warm.solve(&data).status.is_solved(), "tick {tick}");
+        let mut config = z_axis(4e-3);
+        config.limits.velocity_max = vmax;
+        config.limits.acceleration_max = amax;
+        assert_eq!(warm.config(), &config);
+        check_kkt(&format!("tick {tick}"), &config, &data, &warm);
+        let mut fresh = qp_cases::patient_solver(config);
+        assert!(fresh.solve(&data).status.is_solved());
+        let gap = warm
+            .solution()
+            .iter()
+            .zip(fresh.solution())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(gap < 1e-5, "tick {tick}: {gap} m/s from a fresh solver");
+        let peak = warm.solution().iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        active += usize::from(peak > vmax - 1e-6);
+        v = warm.solution()[0];
+        p += 4e-3 * v;
+    }
+    assert!(
+        active > 20,
+        "the velocity bound was active in only {active} of 30 plans"
+    );
+    // A bad bound is refused by name and changes nothing.
+    let before = *warm.config();
+    let e = warm.set_rate_limits(f64::NAN, 5.0).unwrap_err();
+    assert!(e.to_string().contains("velocity_max"), "{e}");
+    assert!(warm.set_rate_limits(1.0, -1.0).is_err());
+    assert_eq!(warm.config(), &before);
+}

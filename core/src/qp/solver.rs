@@ -176,6 +176,24 @@ impl<const N: usize> AxisSolver<N> {
         self.rho_weak = self.rho.map(|r| r * self.settings.rho_inactive_ratio);
     }
 
+    /// Changes the velocity and acceleration bounds of the following solves (m/s and m/s², or
+    /// rad/s and rad/s²): a run-time setting, since the Riccati gains do not depend on the
+    /// bounds — a planner re-derives them from the arm's configuration before each solve.
+    /// A bound that is not finite and positive is refused and nothing changes.
+    pub fn set_rate_limits(
+        &mut self,
+        velocity_max: f64,
+        acceleration_max: f64,
+    ) -> Result<(), SetupError> {
+        let mut config = self.config;
+        config.limits.velocity_max = velocity_max;
+        config.limits.acceleration_max = acceleration_max;
+        config.validate()?;
+        self.config = config;
+        (self.lo, self.hi) = config.bounds();
+        Ok(())
+    }
+
     /// Sets the work budget of the following solves ([`Settings::work_budget`]; at least 1):
     /// a run-time setting, so a caller can share one budget among several solvers.
     pub fn set_work_budget(&mut self, budget: u32) {
