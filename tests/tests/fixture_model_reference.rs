@@ -1,13 +1,18 @@
-//! The fixture's Panda + plate model against reference values from Pinocchio (cross-checked
-//! against MuJoCo by the script that wrote them): fixtures/reference/make_reference.py.
+//! The fixture's arm + plate models against reference values from Pinocchio (cross-checked
+//! against MuJoCo by the script that wrote them): fixtures/reference/make_reference.py. The
+//! Panda reference is built from the fixture's own numbers, the FR3 reference from the FR3's
+//! URDF (fixtures/reference/fr3.urdf) by each library's URDF parser.
 
 use serde_json::Value;
+use softcatch_core::limits::RobotModel;
 use softcatch_core::predict::GRAVITY;
+use softcatch_core::types::JOINTS;
 use softcatch_core::{Matrix7, Vector7};
-use softcatch_fixtures::panda::ArmModel;
+use softcatch_fixtures::panda::{ArmModel, ModelScale};
 use softcatch_fixtures::tool::ToolParams;
 
-const REFERENCE: &str = include_str!("../../fixtures/reference/panda_reference.json");
+const PANDA_REFERENCE: &str = include_str!("../../fixtures/reference/panda_reference.json");
+const FR3_REFERENCE: &str = include_str!("../../fixtures/reference/fr3_reference.json");
 /// Largest accepted `max|ours − reference| / max|reference|` per quantity and configuration.
 const TOLERANCE: f64 = 1e-9;
 
@@ -33,45 +38,49 @@ fn relative_error<const R: usize, const C: usize>(
     (ours - reference).amax() / reference.amax().max(1e-12)
 }
 
-#[test]
-fn reference_was_made_for_this_tool_and_gravity() {
-    let r: Value = serde_json::from_str(REFERENCE).unwrap();
-    let t = ToolParams::default();
-    let tool = &r["tool"];
-    for (name, value) in [
-        ("mount_mass", t.mount_mass),
-        ("mount_radius", t.mount_radius),
-        ("mount_height", t.mount_height),
-        ("plate_mass", t.plate_mass),
-        ("plate_side", t.plate_side),
-        ("plate_thickness", t.plate_thickness),
-    ] {
-        assert_eq!(
-            tool[name].as_f64(),
-            Some(value),
-            "tool.{name}: regenerate the reference"
-        );
-    }
-    assert_eq!(r["gravity"].as_f64(), Some(-GRAVITY.z));
-    // The two independent references agreed when the file was written.
-    for (k, v) in r["mujoco_vs_pinocchio_max_relative"].as_object().unwrap() {
-        assert!(v.as_f64().unwrap() < 1e-11, "{k}");
-    }
+fn model(robot: RobotModel) -> ArmModel {
+    let tool = ToolParams::default();
+    ArmModel::for_model(robot, &tool.load(), &tool.ee_in_flange())
 }
 
-#[test]
-fn model_matches_reference_values() {
-    let r: Value = serde_json::from_str(REFERENCE).unwrap();
-    let tool = ToolParams::default();
-    let model = ArmModel::panda(&tool.load(), &tool.ee_in_flange());
-    let configs = r["configurations"].as_array().unwrap();
+fn reference(robot: RobotModel) -> Value {
+    let text = match robot {
+        RobotModel::Panda => PANDA_REFERENCE,
+        RobotModel::Fr3 => FR3_REFERENCE,
+    };
+    serde_json::from_str(text).unwrap()
+}
+
+const QUANTITIES: [&str; 8] = [
+    "link origins",
+    "link rotations",
+    "fk position",
+    "fk rotation",
+    "jacobian",
+    "mass",
+    "gravity",
+    "coriolis",
+];
+
+/// The worst relative error of `model` against `reference`, per quantity of [`QUANTITIES`].
+fn worst_errors(model: &ArmModel, reference: &Value) -> [f64; 8] {
+    let configs = reference["configurations"].as_array().unwrap();
     assert!(configs.len() >= 6);
-    let mut worst = [0.0_f64; 6];
+    let mut worst = [0.0_f64; 8];
     for c in configs {
         let q: Vector7 = matrix(&c["q"]);
         let dq: Vector7 = matrix(&c["dq"]);
         let kin = model.kinematics(&q);
+        let (mut origins, mut rotations) = (0.0_f64, 0.0_f64);
+        for i in 0..JOINTS {
+            let origin = matrix::<3, 1>(&c["link_origins"][i]);
+            let rotation = matrix::<3, 3>(&c["link_rotations"][i]);
+            origins = origins.max(relative_error(&kin.origin[i], &origin));
+            rotations = rotations.max(relative_error(&kin.rotation[i], &rotation));
+        }
         let errors = [
+            origins,
+            rotations,
             relative_error(
                 &kin.ee.translation.vector,
                 &matrix::<3, 1>(&c["ee_position"]),
@@ -92,35 +101,90 @@ fn model_matches_reference_values() {
             *w = w.max(e);
         }
     }
-    let names = [
-        "fk position",
-        "fk rotation",
-        "jacobian",
-        "mass",
-        "gravity",
-        "coriolis",
-    ];
-    for (name, w) in names.iter().zip(worst) {
-        println!("{name:12} max relative error {w:.3e}");
+    worst
+}
+
+fn assert_matches_reference(robot: RobotModel) {
+    let worst = worst_errors(&model(robot), &reference(robot));
+    for (name, w) in QUANTITIES.iter().zip(worst) {
+        println!("{robot:?} {name:14} max relative error {w:.3e}");
     }
-    for (name, w) in names.iter().zip(worst) {
-        assert!(w <= TOLERANCE, "{name}: {w:.3e} > {TOLERANCE:e}");
+    for (name, w) in QUANTITIES.iter().zip(worst) {
+        assert!(w <= TOLERANCE, "{robot:?} {name}: {w:.3e} > {TOLERANCE:e}");
     }
+}
+
+/// The file was written for the default tool and our gravity, and its two references agreed.
+fn assert_made_for_this_tool_and_gravity(r: &Value) {
+    let t = ToolParams::default();
+    let tool = &r["tool"];
+    for (name, value) in [
+        ("mount_mass", t.mount_mass),
+        ("mount_radius", t.mount_radius),
+        ("mount_height", t.mount_height),
+        ("plate_mass", t.plate_mass),
+        ("plate_side", t.plate_side),
+        ("plate_thickness", t.plate_thickness),
+    ] {
+        assert_eq!(
+            tool[name].as_f64(),
+            Some(value),
+            "tool.{name}: regenerate the reference"
+        );
+    }
+    assert_eq!(r["gravity"].as_f64(), Some(-GRAVITY.z));
+    for (k, v) in r["mujoco_vs_pinocchio_max_relative"].as_object().unwrap() {
+        assert!(v.as_f64().unwrap() < 1e-11, "{k}");
+    }
+}
+
+#[test]
+fn references_were_made_for_this_tool_and_gravity() {
+    assert_made_for_this_tool_and_gravity(&reference(RobotModel::Panda));
+    assert_made_for_this_tool_and_gravity(&reference(RobotModel::Fr3));
+}
+
+#[test]
+fn fr3_reference_confirms_the_shared_kinematics() {
+    // The URDF's joint and flange placements are the Panda's DH table, its fixed links carry no
+    // mass and its link inertials are in the link frames: what `ArmModel::fr3` assumes.
+    let urdf = &reference(RobotModel::Fr3)["urdf"];
+    assert!(urdf["placements_vs_dh_max_abs"].as_f64().unwrap() < 1e-12);
+    assert_eq!(urdf["fixed_links_with_inertial"], Value::Array(vec![]));
+    assert_eq!(urdf["rotated_inertials"], Value::Array(vec![]));
+}
+
+#[test]
+fn panda_model_matches_reference_values() {
+    assert_matches_reference(RobotModel::Panda);
+}
+
+#[test]
+fn fr3_model_matches_reference_values() {
+    assert_matches_reference(RobotModel::Fr3);
 }
 
 #[test]
 fn comparison_detects_a_wrong_model() {
     // The same check on a model with 1 % more mass fails: the tolerance is not vacuous.
-    let r: Value = serde_json::from_str(REFERENCE).unwrap();
-    let tool = ToolParams::default();
-    let model = ArmModel::panda(&tool.load(), &tool.ee_in_flange()).scaled(
-        &softcatch_fixtures::panda::ModelScale {
-            mass: 1.01,
-            inertia: 1.0,
-        },
-    );
+    let r = reference(RobotModel::Panda);
+    let scaled = model(RobotModel::Panda).scaled(&ModelScale {
+        mass: 1.01,
+        inertia: 1.0,
+    });
     let c = &r["configurations"][1];
-    let kin = model.kinematics(&matrix(&c["q"]));
+    let kin = scaled.kinematics(&matrix(&c["q"]));
     let m: Matrix7 = matrix(&c["mass"]);
-    assert!(relative_error(&model.mass_matrix(&kin), &m) > 1e-4);
+    assert!(relative_error(&scaled.mass_matrix(&kin), &m) > 1e-4);
+}
+
+#[test]
+fn the_two_arms_differ_in_dynamics_only() {
+    // The Panda model against the FR3 reference: same kinematics, different inertials.
+    let worst = worst_errors(&model(RobotModel::Panda), &reference(RobotModel::Fr3));
+    for (name, w) in QUANTITIES.iter().zip(worst) {
+        println!("Panda vs FR3 reference {name:14} {w:.3e}");
+    }
+    assert!(worst[..5].iter().all(|&w| w <= TOLERANCE));
+    assert!(worst[5..].iter().all(|&w| w > 1e-2));
 }
