@@ -10,7 +10,8 @@ use std::time::Instant;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use softcatch_core::catcher::{CatcherConfig, Method};
-use softcatch_core::limits::{RobotLimits, RobotModel};
+use softcatch_core::limits::RobotLimits;
+use softcatch_host::cli::Arm;
 use softcatch_host::experiment;
 use softcatch_host::learn::demos::recording_csv;
 use softcatch_host::learn::motive::{AxisMap, MarkerNames, merge, read_emg, read_motive};
@@ -58,6 +59,10 @@ enum Command {
     /// offset, ball mass and contact parameters, with seeds; a CSV of every run and a summary
     /// per method.
     Sweep(SweepArgs),
+    /// Search the redundant arm's plate-up configurations for the best catching posture (speed
+    /// and acceleration capacity down, reflected mass along the normal, impact forecast,
+    /// margins, room to travel) and print its figures beside the current default's.
+    Pose(softcatch_host::pose::PoseArgs),
     /// Print the joint and Cartesian limits the robot enforces, with their source.
     Limits {
         /// Which arm.
@@ -717,23 +722,6 @@ fn run_sim(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
-enum Arm {
-    /// Franka Emika Panda (FER).
-    Panda,
-    /// Franka Research 3.
-    Fr3,
-}
-
-impl From<Arm> for RobotModel {
-    fn from(a: Arm) -> Self {
-        match a {
-            Arm::Panda => RobotModel::Panda,
-            Arm::Fr3 => RobotModel::Fr3,
-        }
-    }
-}
-
 fn print_limits(l: &RobotLimits) {
     let j = &l.joint;
     let row = |name: &str, unit: &str, v: &[f64; 7]| {
@@ -1030,6 +1018,7 @@ fn main() -> ExitCode {
             run_experiment(&out, json, config.as_deref(), model.as_deref(), !no_plots),
         ),
         Command::Sweep(args) => failed("sweep", run_sweep(&args)),
+        Command::Pose(args) => failed("pose", softcatch_host::pose::run(&args).map_err(Into::into)),
         Command::Limits { robot } => {
             print_limits(RobotLimits::for_model(robot.into()));
             ExitCode::SUCCESS
