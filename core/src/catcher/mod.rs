@@ -84,7 +84,7 @@
 
 use core::fmt;
 
-use nalgebra::{Cholesky, Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3};
 
 use crate::contact::{ContactConfig, ContactDetector};
 use crate::control::{
@@ -92,11 +92,20 @@ use crate::control::{
     Gains, Target,
 };
 use crate::error::{InputError, all_finite, positive};
-use crate::impact::{ContactNormal, ImpactParams, PulseShape, predict_impact};
-use crate::learn::{HumanVariableStiffness, Kmp, kmp};
+use crate::impact::ImpactParams;
+use crate::learn::{HumanVariableStiffness, Kmp};
 use crate::plan::{CatchingPoint, PlanError, PlanStatus, Planner, PlannerConfig};
-use crate::predict::{Ballistic, Crossing};
+use crate::predict::Ballistic;
 use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
+
+mod forecast;
+mod joint_speed;
+mod log;
+mod post_catch;
+mod pre_catch;
+
+pub use forecast::ImpactForecast;
+pub use log::{LogRecord, log_flags};
 
 /// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each).
 pub const PLANNER_CAPACITY: usize = 128;
@@ -106,13 +115,6 @@ pub const PLANNER_WORK_BUDGET: u32 = 30;
 
 /// Standard gravity, m/s².
 const STANDARD_GRAVITY: f64 = 9.806_65;
-
-/// Smallest share of the joint-speed bound left to the plan when the impact's joint-velocity
-/// jump is reserved (a reserve larger than the bound must not stop the plate altogether).
-const MIN_JOINT_SPEED_SHARE: f64 = 0.2;
-
-/// Step of the finite difference that gives the KMP's acceleration, s.
-const KMP_ACCELERATION_STEP: f64 = 2e-3;
 
 /// Which catching strategy to run (paper §IV).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -467,87 +469,6 @@ pub struct TickOutput {
     pub log: LogRecord,
 }
 
-/// The impact model's forecast for the planned (or, for `FpIc`, the expected) contact.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ImpactForecast {
-    /// Closing speed along the plate normal (object towards plate), m/s.
-    pub closing_speed: f64,
-    /// Impulse exchanged, N·s.
-    pub impulse: f64,
-    /// Peak contact force for [`CatcherConfig::impact_duration`] (half-sine pulse), N.
-    pub peak_force: f64,
-    /// Peak joint torques of the impact alone, |τ_i|, Nm.
-    pub peak_torque: Vector7,
-    /// Joint-velocity jump of the impact Δq̇, rad/s (the impact model's −M⁻¹Jᵀη·impulse).
-    pub joint_velocity_change: Vector7,
-    /// Largest |τ_i| / τ_max,i over the joints.
-    pub worst_ratio: f64,
-    /// The joint (0-based) of `worst_ratio`.
-    pub worst_joint: usize,
-    /// Some joint's impact torque alone exceeds τ_max.
-    pub exceeds_torque_limit: bool,
-}
-
-/// Bits of [`LogRecord::flags`].
-pub mod log_flags {
-    /// The contact trigger had fired (PostCatch or later).
-    pub const CONTACT: u32 = 1 << 0;
-    /// `catch_time` and `catch_position` hold a planned catching point.
-    pub const CATCHING_POINT: u32 = 1 << 1;
-    /// Some joint torque was clipped to τ_max.
-    pub const TORQUE_SATURATED: u32 = 1 << 2;
-    /// Some joint torque was clipped by the torque-rate limit.
-    pub const RATE_SATURATED: u32 = 1 << 3;
-    /// The desired twist was slowed (joint-speed or keep-on-plate bound).
-    pub const TWIST_SCALED: u32 = 1 << 5;
-    /// The impact forecast exceeds τ_max on some joint.
-    pub const IMPACT_TORQUE: u32 = 1 << 6;
-    /// The catcher is in Fault.
-    pub const FAULT: u32 = 1 << 7;
-}
-
-/// One tick, flat: what a log line or a shared-memory sample needs. Translational parts in
-/// `O`; the orientation is held during a catch.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct LogRecord {
-    /// Robot time, s.
-    pub time: f64,
-    /// Phase after the tick.
-    pub phase: Phase,
-    /// Status of the last plan.
-    pub planner_status: PlanStatus,
-    /// Largest axis iteration count of the last plan.
-    pub planner_iterations: u32,
-    /// [`log_flags`] bits.
-    pub flags: u32,
-    /// Measured EE position, m.
-    pub ee_position: [f64; 3],
-    /// Measured EE linear velocity, m/s.
-    pub ee_velocity: [f64; 3],
-    /// Desired EE position, m.
-    pub desired_position: [f64; 3],
-    /// Desired EE linear velocity, m/s.
-    pub desired_velocity: [f64; 3],
-    /// Diagonal of the 6×6 stiffness, N/m and Nm/rad.
-    pub stiffness: [f64; 6],
-    /// Estimated contact force on the plate (tool load removed), in `O`, N.
-    pub contact_force: [f64; 3],
-    /// Commanded joint torques (gravity excluded), Nm.
-    pub tau: [f64; 7],
-    /// The last object estimate propagated to this tick: position, m.
-    pub object_position: [f64; 3],
-    /// The last object estimate propagated to this tick: velocity, m/s.
-    pub object_velocity: [f64; 3],
-    /// Time from this tick to the planned catching point, s (with `CATCHING_POINT`).
-    pub catch_time: f64,
-    /// Planned catching point, m (with `CATCHING_POINT`).
-    pub catch_position: [f64; 3],
-    /// KMP phase σ, s.
-    pub kmp_phase: f64,
-    /// Desired-twist scale or post-catch rate (1 = not slowed).
-    pub twist_scale: f64,
-}
-
 /// State captured at the contact trigger.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Contact {
@@ -686,92 +607,6 @@ impl Catcher {
         }
     }
 
-    /// The flat log record of this tick (from the tick's outputs, which are all set here).
-    fn fill_log(&self, input: &TickInput, control: &crate::control::Output, out: &mut TickOutput) {
-        let s = &input.robot;
-        let finite3 = |v: &Vector3<f64>| -> [f64; 3] {
-            if v.iter().all(|x| x.is_finite()) {
-                [v.x, v.y, v.z]
-            } else {
-                [0.0; 3]
-            }
-        };
-        let ee_velocity = if s.jacobian.iter().chain(s.dq.iter()).all(|x| x.is_finite()) {
-            finite3(&(s.jacobian.fixed_rows::<3>(0) * s.dq))
-        } else {
-            [0.0; 3]
-        };
-        let mut flags = 0;
-        if self.contact.is_some() {
-            flags |= log_flags::CONTACT;
-        }
-        if control.torque_saturated {
-            flags |= log_flags::TORQUE_SATURATED;
-        }
-        if control.rate_limited {
-            flags |= log_flags::RATE_SATURATED;
-        }
-        if self.twist_scale < 1.0 {
-            flags |= log_flags::TWIST_SCALED;
-        }
-        if self.impact.is_some_and(|i| i.exceeds_torque_limit) {
-            flags |= log_flags::IMPACT_TORQUE;
-        }
-        if self.fault.is_some() {
-            flags |= log_flags::FAULT;
-        }
-        let (catch_time, catch_position) = match out.catching_point {
-            Some(c) => {
-                flags |= log_flags::CATCHING_POINT;
-                (c.time - self.last_time, finite3(&c.position))
-            }
-            None => (0.0, [0.0; 3]),
-        };
-        let (object_position, object_velocity) = match self.last_object {
-            Some(o) => {
-                let st = o.ballistic.state_at(self.last_time - o.time);
-                (finite3(&st.position), finite3(&st.velocity))
-            }
-            None => ([0.0; 3], [0.0; 3]),
-        };
-        let k = control.stiffness;
-        out.log = LogRecord {
-            time: self.last_time,
-            phase: out.phase,
-            planner_status: out.planner_status,
-            planner_iterations: out.planner_iterations,
-            flags,
-            ee_position: finite3(&s.ee_pose.position),
-            ee_velocity,
-            desired_position: finite3(&out.desired_pose.position),
-            desired_velocity: finite3(&out.desired_twist.linear),
-            stiffness: [
-                k[(0, 0)],
-                k[(1, 1)],
-                k[(2, 2)],
-                k[(3, 3)],
-                k[(4, 4)],
-                k[(5, 5)],
-            ],
-            contact_force: finite3(&out.contact_force),
-            tau: [
-                out.torque[0],
-                out.torque[1],
-                out.torque[2],
-                out.torque[3],
-                out.torque[4],
-                out.torque[5],
-                out.torque[6],
-            ],
-            object_position,
-            object_velocity,
-            catch_time,
-            catch_position,
-            kmp_phase: self.kmp_phase,
-            twist_scale: self.twist_scale,
-        };
-    }
-
     /// Validates one tick's inputs against the configured ages and the last tick's time.
     fn check(&self, input: &TickInput) -> Result<(), FaultReason> {
         let s = &input.robot;
@@ -882,249 +717,6 @@ impl Catcher {
         }
         self.controller.reset(&Vector7::zeros());
     }
-
-    fn pre_catch(&mut self, s: &RobotState, dt: f64) {
-        if self.config.method == Method::FpIc {
-            self.desired = self.initial;
-            if self.ticks_since_plan >= self.replan_period {
-                self.ticks_since_plan = 0;
-                self.impact = self.forecast_at_rest(s);
-            }
-            self.ticks_since_plan = self.ticks_since_plan.saturating_add(1);
-            return;
-        }
-        if self.ticks_since_plan >= self.replan_period {
-            self.ticks_since_plan = 0;
-            if let Some(o) = self.last_object {
-                // Planned from the desired state, not the measured one: see the module docs.
-                let v = &self.velocity;
-                let commanded = Twist {
-                    linear: Vector3::new(v[0], v[1], v[2]),
-                    angular: Vector3::new(v[3], v[4], v[5]),
-                };
-                let plan =
-                    self.planner
-                        .plan(s.time, &self.desired, &commanded, &o.ballistic, o.time);
-                self.velocity = match plan.status {
-                    PlanStatus::Planned | PlanStatus::Degraded => plan.velocity,
-                    _ => [0.0; 6],
-                };
-                let relative = plan.catching_point.map(|c| c.object_velocity - c.velocity);
-                self.impact = relative.and_then(|v| self.forecast(s, &v));
-            }
-        }
-        self.limit_joint_speed(s);
-        self.ticks_since_plan = self.ticks_since_plan.saturating_add(1);
-        let v = Vector3::new(self.velocity[0], self.velocity[1], self.velocity[2]);
-        let w = Vector3::new(self.velocity[3], self.velocity[4], self.velocity[5]);
-        self.desired.position += v * dt;
-        self.desired.orientation =
-            UnitQuaternion::from_scaled_axis(w * dt) * self.desired.orientation;
-    }
-
-    /// The impact forecast for an object arriving at `relative` velocity (object minus plate,
-    /// m/s) on the plate as it is now (normal: the EE z axis).
-    fn forecast(&self, s: &RobotState, relative: &Vector3<f64>) -> Option<ImpactForecast> {
-        let normal = s.ee_pose.orientation * Vector3::z();
-        let contact = ContactNormal::at_origin(normal).ok()?;
-        let impact = predict_impact(
-            &self.config.object,
-            &s.jacobian,
-            &s.mass,
-            &Vector7::zeros(),
-            &contact,
-            relative,
-        )
-        .ok()?;
-        let duration = self.config.impact_duration;
-        let shape = PulseShape::HalfSine;
-        let peak_force = impact.peak_force(duration, shape).ok()?;
-        let peak_torque = impact.peak_joint_torques(duration, shape).ok()?.abs();
-        let limit = self.config.controller.limits.joint.tau_max;
-        let (worst_joint, worst_ratio) = peak_torque
-            .iter()
-            .zip(&limit)
-            .map(|(t, m)| t / m)
-            .enumerate()
-            .fold(
-                (0, 0.0),
-                |best, (i, r)| if r > best.1 { (i, r) } else { best },
-            );
-        Some(ImpactForecast {
-            closing_speed: impact.closing_speed,
-            impulse: impact.impulse,
-            peak_force,
-            peak_torque,
-            joint_velocity_change: impact.joint_velocity_change,
-            worst_ratio,
-            worst_joint,
-            exceeds_torque_limit: worst_ratio > 1.0,
-        })
-    }
-
-    /// The forecast for the plate held where it is (`FpIc`): the object's predicted velocity
-    /// when its lowest point reaches the plate.
-    fn forecast_at_rest(&self, s: &RobotState) -> Option<ImpactForecast> {
-        let o = self.last_object?;
-        let height = s.ee_pose.position.z + self.config.planner.object_radius;
-        let t = o.ballistic.time_to_height(height, Crossing::Descending)?;
-        let arrival = o.ballistic.state_at(t);
-        self.forecast(s, &arrival.velocity)
-    }
-
-    fn enter_post_catch(&mut self, s: &RobotState) {
-        self.phase = Phase::PostCatch;
-        self.kmp_phase = 0.0;
-        self.kmp_rate = 1.0;
-        let position = s.ee_pose.position;
-        self.contact = Some(Contact {
-            time: s.time,
-            position,
-        });
-        self.velocity = [0.0; 6];
-        self.slow_since = None;
-        if let Some((kmp, _)) = &mut self.model {
-            let point = kmp::CatchingPoint {
-                position,
-                velocity: s.ee_twist().linear,
-            };
-            // Finite by the tick's validation; on failure the KMP keeps its last adaptation.
-            let _ = kmp.adapt(&point);
-        }
-        self.desired = match self.config.method {
-            Method::FpIc => self.initial,
-            _ => Pose::new(position, self.initial.orientation),
-        };
-    }
-
-    fn post_catch(&mut self, s: &RobotState, dt: f64) {
-        let Some(contact) = self.contact else {
-            return;
-        };
-        let method = self.config.method;
-        if method != Method::FpIc
-            && let Some((kmp, hvs)) = &self.model
-        {
-            if let (Ok(k), Ok(ahead)) = (
-                kmp.evaluate(self.kmp_phase),
-                kmp.evaluate(self.kmp_phase + KMP_ACCELERATION_STEP),
-            ) {
-                let (mut position, mut velocity, mut ahead_velocity) =
-                    (k.position, k.velocity, ahead.velocity);
-                if !self.config.kmp_lateral {
-                    position.x = contact.position.x;
-                    position.y = contact.position.y;
-                    velocity.x = 0.0;
-                    velocity.y = 0.0;
-                    ahead_velocity.x = 0.0;
-                    ahead_velocity.y = 0.0;
-                }
-                let acceleration = (ahead_velocity - velocity) / KMP_ACCELERATION_STEP;
-                let rate = self.post_catch_rate(s, &velocity, &acceleration, dt);
-                self.kmp_rate = rate;
-                self.kmp_phase += rate * dt;
-                self.desired.position = position;
-                let v = velocity * rate;
-                self.velocity = [v.x, v.y, v.z, 0.0, 0.0, 0.0];
-                self.twist_scale = rate;
-            }
-            if method == Method::VmVic {
-                let d = HumanVariableStiffness::relative_distance(
-                    &s.ee_pose.position,
-                    &contact.position,
-                    &-Vector3::z(),
-                );
-                if let Ok(k) = hvs.evaluate(d) {
-                    self.stiffness = k.stiffness;
-                }
-            }
-        }
-        let speed = s.ee_twist().linear.norm();
-        if speed < self.config.hold_speed {
-            let since = *self.slow_since.get_or_insert(s.time);
-            if s.time - since >= self.config.hold_time {
-                self.phase = Phase::Hold;
-                self.velocity = [0.0; 6];
-            }
-        } else {
-            self.slow_since = None;
-        }
-    }
-
-    /// The post-catch time-scaling rate for the KMP velocity `v` and acceleration `a` at the
-    /// current phase (module docs): joint-speed bound, recovery slew, keep-on-plate bound.
-    fn post_catch_rate(&self, s: &RobotState, v: &Vector3<f64>, a: &Vector3<f64>, dt: f64) -> f64 {
-        /// The phase always advances (a rate of zero would stop the catch for good).
-        const MIN_RATE: f64 = 0.05;
-        let twist = [v.x, v.y, v.z, 0.0, 0.0, 0.0];
-        let speed_bound = self.joint_speed_scale(s, &twist);
-        let r = self.kmp_rate;
-        let mut next = (r + self.config.rate_recovery * dt).min(1.0);
-        if dt > 0.0 {
-            // Desired vertical acceleration under the scaling: ṙ·v_z + r²·a_z ≥ −a_max.
-            let a_max = self.config.max_downward_acceleration;
-            let slack = a_max + r * r * a.z;
-            if v.z < -1e-6 {
-                next = next.min(r + dt * slack / -v.z);
-            } else if v.z > 1e-6 && slack > 0.0 {
-                next = next.max(r - dt * slack / v.z);
-            }
-            if a.z < 0.0 {
-                next = next.min(libm::sqrt(a_max / -a.z));
-            }
-        }
-        next.min(speed_bound).clamp(MIN_RATE, 1.0)
-    }
-
-    /// The largest factor (≤ 1) by which `twist` can be executed with its minimum-norm joint
-    /// velocity J⁺ẋ within [`CatcherConfig::joint_speed_fraction`] of each joint's limit. Near a
-    /// singularity (JJᵀ not positive definite) 1: the controller handles that case.
-    fn joint_speed_scale(&self, s: &RobotState, twist: &[f64; 6]) -> f64 {
-        self.joint_speed_scale_with(s, twist, &Vector7::zeros())
-    }
-
-    /// [`Self::joint_speed_scale`] such that a joint-velocity jump `jump` (rad/s) added to the
-    /// scaled motion stays within the bound too: a joint the jump speeds up keeps |jump_i| free
-    /// (down to [`MIN_JOINT_SPEED_SHARE`] of the bound); one it slows down keeps the bound.
-    fn joint_speed_scale_with(&self, s: &RobotState, twist: &[f64; 6], jump: &Vector7) -> f64 {
-        let v = Vector6::from_row_slice(twist);
-        let j = &s.jacobian;
-        let Some(c) = Cholesky::new(j * j.transpose()) else {
-            return 1.0;
-        };
-        let dq = j.transpose() * c.solve(&v);
-        let limits = &self.config.controller.limits.joint.dq_max;
-        let fraction = self.config.joint_speed_fraction;
-        dq.iter()
-            .zip(limits)
-            .zip(jump.iter())
-            .map(|((d, m), j)| {
-                let reserve = if d * j > 0.0 { libm::fabs(*j) } else { 0.0 };
-                let bound = (fraction * m - reserve).max(MIN_JOINT_SPEED_SHARE * fraction * m);
-                let need = libm::fabs(*d);
-                if need > bound { bound / need } else { 1.0 }
-            })
-            .fold(1.0_f64, f64::min)
-    }
-
-    /// Scales the desired twist down to the joint-speed bound ([`Self::joint_speed_scale`]).
-    /// Before contact the bound keeps the forecast impact's joint-velocity jump free
-    /// ([`ImpactForecast::joint_velocity_change`]): the plate must still be within the joint
-    /// limits after the impact has pushed it.
-    fn limit_joint_speed(&mut self, s: &RobotState) {
-        let jump = match (self.phase, self.impact) {
-            (Phase::PreCatch, Some(i)) => i.joint_velocity_change,
-            _ => Vector7::zeros(),
-        };
-        let scale = self.joint_speed_scale_with(s, &self.velocity, &jump);
-        if scale < 1.0 {
-            for x in &mut self.velocity {
-                *x *= scale;
-            }
-            self.twist_scale = self.twist_scale.min(scale);
-        }
-    }
-
     /// The controller's target and gains for the current phase.
     fn target(&self) -> (Target, Gains) {
         let k = match self.phase {
