@@ -3,9 +3,10 @@
 //! Phases: [`Phase::Idle`] holds the initial pose at the pre-catch stiffness; the first object
 //! information starts [`Phase::PreCatch`]; the contact trigger (|F| > 3 N with the plate's own
 //! inertial load removed, [`crate::contact`]) starts [`Phase::PostCatch`]; a slow EE for
-//! [`CatcherConfig::hold_time`] ends in [`Phase::Hold`]. Any bad input latches
-//! [`Phase::Fault`]: the last valid measured pose is held compliantly through the same
-//! impedance law, so the torque stays finite and rate-limited, and the status says why.
+//! [`CatcherConfig::hold_time`] ends in [`Phase::Hold`], which keeps the last desired pose and
+//! stiffness with zero twist. Any bad input latches [`Phase::Fault`]: the last valid measured
+//! pose is held compliantly through the same impedance law, so the torque stays finite and
+//! rate-limited, and the status says why.
 //!
 //! Methods ([`Method`]):
 //! - `FpIc`, the paper's baseline: hold the initial pose at constant stiffness throughout;
@@ -14,73 +15,45 @@
 //! - `VmVic`: as `VmIc`, but after contact the stiffness comes from the learned HVS against the
 //!   displacement since contact (clamped by the HVS to its per-axis maximum, 750 N/m).
 //!
-//! Joint-speed bound: every desired twist is scaled so that its minimum-norm joint velocity
-//! J⁺ẋ_d stays within [`CatcherConfig::joint_speed_fraction`] of the joint limits; before
-//! contact the bound also keeps free, on each joint the impact will speed up, the impact
-//! forecast's joint-velocity jump Δq̇ ([`ImpactForecast::joint_velocity_change`]). Measured on
-//! the fixture: without that reserve the 37 cm VM catches tripped joint 3's velocity limit
-//! (2.187 > 2.175 rad/s) 10 ms after impact; with it they complete, at the cost of a slower
-//! match at 27 cm (closing speed 2.18 instead of 2.05 m/s).
+//! The choices that hold (the measurements behind them: `docs/decisions.md`, catcher):
+//! - Joint-speed bound: every desired twist is scaled so that its minimum-norm joint velocity
+//!   J⁺ẋ_d stays within [`CatcherConfig::joint_speed_fraction`] of the joint limits; before
+//!   contact the bound also keeps free, on each joint the impact will speed up, the impact
+//!   forecast's joint-velocity jump Δq̇ ([`ImpactForecast::joint_velocity_change`]).
+//! - Planning: the planner runs with its own step Δt (default 4 ms) and is re-solved every
+//!   Δt / T ticks (T the control period, 1 ms); between solves the first planned velocity is
+//!   held and the desired pose is integrated from it. A 4 ms step keeps the horizon of a 27 cm
+//!   drop (≈ 0.23 s) near 60 stages, well inside `Planner<PLANNER_CAPACITY>`.
+//! - Each solve starts from the *desired* state (the integrated pose and the velocity last
+//!   commanded): the impedance law lags the plan, and the planner's acceleration bound allows
+//!   one step of Δv from its initial velocity. The measured pose enters once, on entering
+//!   PreCatch.
+//! - Worst-case planning time: a planning tick's solves share the planner's work budget,
+//!   [`PLANNER_WORK_BUDGET`] = 30 iteration equivalents by default
+//!   ([`PlannerConfig::work_budget`]); while a solve is unfinished the plan is
+//!   [`PlanStatus::Degraded`], its bound-respecting iterate is executed, and the next plan
+//!   continues from it, without the eager polish. There is no preparation solve in Idle, which
+//!   may last a single tick.
+//! - After contact the KMP (adapted at the measured contact state) is followed along its own
+//!   path with a time scaling: a phase σ replaces the time since contact and advances at a
+//!   rate r ∈ (0, 1], dσ/dt = r. The desired position is the KMP's mean position at σ and the
+//!   desired velocity r times its velocity there, so slowing down never bends the path. The
+//!   rate is the smallest of
+//!   - the joint-speed bound (as before contact, without the reserve);
+//!   - the keep-on-plate bound: the plate must not accelerate downwards faster than
+//!     [`CatcherConfig::max_downward_acceleration`], or the object — held by gravity alone —
+//!     lifts off. The KMP's own acceleration a(σ) (finite difference of its velocity) becomes
+//!     r²·a under the scaling, so r ≤ √(a_max / a_down);
+//!   - the previous rate plus [`CatcherConfig::rate_recovery`]·Δt (it recovers smoothly and
+//!     drops at once).
+//! - Impact forecast: each plan's catching point (for `FpIc`, the object's predicted arrival
+//!   at the plate with the plate at rest) goes through the impact model ([`crate::impact`])
+//!   with the current J and M, for [`CatcherConfig::impact_duration`] and a half-sine pulse.
+//!   [`TickOutput::impact`] carries it, and flags a catch whose impact torque alone would
+//!   exceed τ_max on some joint.
 //!
-//! Planning: the planner runs with its own step Δt (default 4 ms) and is re-solved every
-//! Δt / T ticks (T the control period, 1 ms); between solves the first planned velocity is held
-//! and the desired pose is integrated from it, starting at the pose measured on entering
-//! PreCatch. A 4 ms step keeps the horizon of a 27 cm drop (≈ 0.23 s) near 60 stages, well
-//! inside `Planner<PLANNER_CAPACITY>`.
-//!
-//! Worst-case planning time: a planning tick's solves are bounded by the planner's shared work
-//! budget, [`PLANNER_WORK_BUDGET`] = 30 iteration equivalents by default
-//! ([`PlannerConfig::work_budget`]); while a solve is unfinished the plan is
-//! [`PlanStatus::Degraded`], its bound-respecting iterate is executed, and the next plan
-//! continues from it (without the eager polish, whose guess would be the unconverged
-//! iterate's). Unbounded, the cold first plan of a catch (T = 100 stages; the vertical axis
-//! needs 50 ADMM iterations and 9 polish attempts, 78 units, from the rollout guess — the
-//! optimum first rises, the guess follows the falling object) cost 145–150 µs median and up to
-//! ≈ 300 µs on the fixture (`step-wcet`), and warm plans late in the flight, disturbed by the
-//! joint-speed scaling, needed up to 165 iterations. A plan costs ≈ 10 µs + 1.5 µs per unit at
-//! T = 100 (first-tick medians with budgets 24, 30, 40, 60: 46, 55, 71, 101 µs). 30 keeps the
-//! bound at the capacity (T = 128, ≈ 1.9 µs per unit extrapolated) near 70 µs, and the cold
-//! solve finishes in the third plan (8 ms); the warm plans after ≈ 120 ms often end Degraded
-//! too and converge over the following plans. (While a resumed solve still began with an
-//! eager polish, its 8 failed rounds took 16 units of every plan and 30 never converged in
-//! flight.) On the fixture the catch is unchanged (`catcher_closed_loop`: the same relative
-//! velocity at impact, peak forces and Hold tick as without a budget). A preparation solve in
-//! Idle was not taken: Idle may last a single tick (an object seen at once, as in the
-//! fixture), and the planner's memory is already written by [`Catcher::new`].
-//!
-//! The planner starts each solve from the *desired* state (the integrated pose and the velocity
-//! last commanded), not from the measured one. The impedance law tracks the plan with a lag, and
-//! the planner's acceleration bound allows only one step of Δv from its initial velocity: planned
-//! from the measured velocity, every plan asked for one step more than the arm had reached, and
-//! on the fixture the plate never accelerated (relative velocity 2.2 m/s at impact instead of
-//! velocity matching). The measured pose enters once, when PreCatch begins.
-//!
-//! After contact the KMP (adapted at the measured contact state) is followed along its own path
-//! with a time scaling: a phase σ replaces the time since contact and advances at a rate
-//! r ∈ (0, 1], dσ/dt = r. The desired position is the KMP's mean position at σ and the desired
-//! velocity r times its velocity there, so slowing down never bends the path (an earlier
-//! version scaled the velocity and integrated it: the slowed descent and the unslowed rise
-//! added up to a drift of several centimetres above the contact point). The rate is the
-//! smallest of
-//! - the joint-speed bound: the minimum-norm joint velocity J⁺ẋ_d within
-//!   [`CatcherConfig::joint_speed_fraction`] of the joint velocity limits (as before contact);
-//! - the keep-on-plate bound: the plate must not accelerate downwards faster than
-//!   [`CatcherConfig::max_downward_acceleration`], or the object — held by gravity alone — lifts
-//!   off. The KMP's own acceleration a(σ) (finite difference of its velocity) becomes r²·a
-//!   under the scaling, so r ≤ √(a_max / a_down). The human demonstrations start the yield at
-//!   the hands' post-impact speed; a robot that matched the object's velocity only partly
-//!   enters the KMP slower, and the KMP then asks for a downward acceleration of up to
-//!   ≈ 36 m/s² in the first 40 ms;
-//! - the previous rate plus [`CatcherConfig::rate_recovery`]·Δt (it recovers smoothly and
-//!   drops at once).
-//!
-//! Hold keeps the last desired pose and stiffness with zero twist.
-//!
-//! Impact forecast: each plan's catching point (for `FpIc`, the object's predicted arrival at
-//! the plate with the plate at rest) goes through the impact model ([`crate::impact`]) with
-//! the current J and M: the closing speed, impulse, peak force and peak joint torques for
-//! [`CatcherConfig::impact_duration`] and a half-sine pulse. [`TickOutput::impact`] carries it,
-//! and flags a catch whose impact torque alone would exceed τ_max on some joint.
+//! One file per role: `pre_catch`, `post_catch` (and Hold), `joint_speed` (the bound both
+//! phases share), `forecast`, `log` (the flat per-tick record); the transitions are here.
 
 use core::fmt;
 
@@ -137,17 +110,13 @@ pub struct CatcherConfig {
     /// and `work_budget` = [`PLANNER_WORK_BUDGET`] (module docs).
     pub planner: PlannerConfig,
     /// The impedance controller. Default: [`ControllerConfig::default`] (1 ms period) with
-    /// [`DampingDesign::DoubleDiagonalisation`] instead of the paper's element-wise damping —
-    /// see [`CatcherConfig::rotational_stiffness`].
+    /// [`DampingDesign::DoubleDiagonalisation`] instead of the paper's element-wise damping,
+    /// which assumes unit inertia and is unstable at [`CatcherConfig::rotational_stiffness`] on
+    /// the plate's small rotational inertia (`docs/decisions.md`).
     pub controller: ControllerConfig,
-    /// Rotational stiffness per axis in every phase but Fault, Nm/rad. Default 80. The plate
-    /// must stay level while it moves through the post-catch trajectory or the ball rolls off:
-    /// measured on the fixture (VM-VIC, 27 cm), the controller's default 20 Nm/rad let the
-    /// plate tilt by up to 2.2° and the ball rolled 14 cm and fell off the edge within 1.3 s of
-    /// contact; at 80 Nm/rad it tilts by ≤ 1.5° and the catch completes. The paper's
-    /// element-wise damping 2ζ√K assumes unit inertia: at 80 Nm/rad it gives 12.6 Nm·s/rad on
-    /// the plate's ≈ 0.007 kg·m², a 1 ms discrete damping step of 1.8 (unstable at 2), which is
-    /// why the catcher damps by double diagonalisation with Λ by default.
+    /// Rotational stiffness per axis in every phase but Fault, Nm/rad. Default 80: the plate
+    /// must stay level while it moves through the post-catch trajectory or the ball rolls off,
+    /// and the controller's default 20 Nm/rad lets it tilt too far (`docs/decisions.md`).
     pub rotational_stiffness: f64,
     /// The contact trigger. Default [`ContactConfig::default`] (3 N).
     pub contact: ContactConfig,
@@ -169,12 +138,10 @@ pub struct CatcherConfig {
     /// 100 Hz or faster, one or two frames of delay).
     pub object_max_age: f64,
     /// Fraction of each joint's velocity limit the desired twist may need (by the minimum-norm
-    /// joint velocity J⁺ẋ_d); a faster twist is scaled down, direction kept. Default 0.5 (the
-    /// impedance law lags its target and overshoots the desired speed by up to ≈ 25 % on the
-    /// fixture, and 0.7 still tripped the reflex). At
-    /// the fixture's catch pose 1 m/s straight down needs 2.84 rad/s on joint 3 (limit 2.175),
-    /// and the learned KMP asks for 1.6 m/s after contact: unscaled, both trip the robot's
-    /// joint-velocity reflex.
+    /// joint velocity J⁺ẋ_d); a faster twist is scaled down, direction kept. Default 0.5: the
+    /// impedance law lags its target and overshoots the desired speed, and unscaled, both the
+    /// plan and the learned KMP trip the robot's joint-velocity reflex at the catch pose
+    /// (`docs/decisions.md`).
     pub joint_speed_fraction: f64,
     /// The EE counts as slow below this speed, m/s. Default 0.02.
     pub hold_speed: f64,
@@ -184,8 +151,7 @@ pub struct CatcherConfig {
     /// only its vertical component (the impact direction of a falling object — the paper
     /// treats the fall as a 1-DoF motion) is followed and the plate holds the contact point
     /// horizontally. The demonstrations' horizontal motion is the human pulling the box
-    /// towards the body; on a flat plate it rolls the ball off (measured on the fixture: the
-    /// ball drifted 17 cm and fell off the edge 1.3 s after contact).
+    /// towards the body; on a flat plate it rolls the ball off (`docs/decisions.md`).
     pub kmp_lateral: bool,
     /// Largest downward acceleration of the plate after contact, m/s². Default 0.7·g
     /// (6.87 m/s²): the object rests on the plate by gravity alone and lifts off above 1 g.

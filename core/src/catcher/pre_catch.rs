@@ -24,7 +24,7 @@ impl Catcher {
         if self.ticks_since_plan >= self.replan_period {
             self.ticks_since_plan = 0;
             if let Some(o) = self.last_object {
-                // Planned from the desired state, not the measured one: see the module docs.
+                // Planned from the desired state: the impedance law lags the plan (docs/decisions.md).
                 let v = &self.velocity;
                 let commanded = Twist {
                     linear: Vector3::new(v[0], v[1], v[2]),
