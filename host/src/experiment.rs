@@ -16,6 +16,7 @@ use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
 use softcatch_core::catcher::{CatcherConfig, Method, Phase};
 
+use crate::sim::report::number;
 use crate::sim::{Model, Scenario, SimError, SimRun, method_name, simulate};
 
 /// Standard deviation of the release-point jitter of a trial, per horizontal axis, m.
@@ -38,7 +39,9 @@ pub fn trial(base: &Scenario, seed: u64) -> Scenario {
 /// Whether a run counts as a successful catch: no safety stop, the ball on the plate at the
 /// end and the catcher holding.
 pub fn success(run: &SimRun) -> bool {
-    run.metrics.safety_stop.is_none() && run.metrics.ball_on_plate && run.final_phase == Phase::Hold
+    run.metrics.safety_stop.is_none()
+        && run.metrics.ball_on_plate
+        && run.controller.final_phase == Phase::Hold
 }
 
 /// The paper's Table I and §V values for one condition (None: not reported).
@@ -215,8 +218,7 @@ pub fn run_study(config: &CatcherConfig, model: Model) -> Result<Study, SimError
 }
 
 fn cell(v: Option<f64>, digits: usize) -> String {
-    // `+ 0.0` turns a −0 into 0 so the table never prints "-0".
-    v.map_or_else(|| "—".to_owned(), |x| format!("{:.digits$}", x + 0.0))
+    v.map_or_else(|| "—".to_owned(), |x| number(x, digits))
 }
 
 /// One of the paper's claims and whether it holds on the fixture.
@@ -499,20 +501,21 @@ impl SweepSpec {
 /// The CSV header of a sweep.
 pub const SWEEP_HEADER: &str = "method,height_m,offset_x_m,offset_y_m,ball_mass_kg,\
 contact_stiffness,restitution,seed,success,safety_stop,ball_on_plate,final_phase,fmax_n,loi_ns,\
-dri,bti_ms,energy_j,impact_rel_velocity_mps,peak_norm_torque_max,settle_time_s";
+dri,bti_ms,energy_j,impact_rel_velocity_mps,plate_velocity_at_contact_mps,peak_norm_torque_max,\
+settle_time_s";
 
 /// One sweep row (CSV).
 pub fn sweep_row(run: &SimRun) -> String {
     let s = &run.scenario;
     let m = &run.metrics;
-    let o = |v: Option<f64>| v.map_or_else(String::new, |x| format!("{x:.6}"));
+    let o = |v: Option<f64>| v.map_or_else(String::new, |x| number(x, 6));
     let peak = m
         .peak_normalised_torque
         .iter()
         .copied()
         .fold(0.0_f64, f64::max);
     format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{:?},{:.3},{},{},{},{},{},{:.4},{}",
+        "{},{},{},{},{},{},{},{},{},{},{},{:?},{},{},{},{},{},{},{},{},{}",
         method_name(s.method),
         s.height,
         s.offset_x,
@@ -525,14 +528,15 @@ pub fn sweep_row(run: &SimRun) -> String {
         m.safety_stop
             .map_or_else(String::new, |r| format!("\"{r}\"")),
         u8::from(m.ball_on_plate),
-        run.final_phase,
-        m.f_max,
+        run.controller.final_phase,
+        number(m.f_max, 3),
         o(m.loi),
         o(m.dri),
         o(m.bti.map(|b| b * 1e3)),
         o(m.energy),
         o(m.impact_relative_velocity),
-        peak,
+        o(m.plate_velocity_at_contact),
+        number(peak, 4),
         o(m.settling_time),
     )
 }
@@ -566,7 +570,12 @@ pub fn sweep_summary(runs: &[SimRun]) -> String {
             let mean = v.iter().sum::<f64>() / v.len() as f64;
             let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            format!("{mean:.digits$} ({lo:.digits$}–{hi:.digits$})")
+            format!(
+                "{} ({}–{})",
+                number(mean, digits),
+                number(lo, digits),
+                number(hi, digits)
+            )
         };
         let _ = writeln!(
             s,

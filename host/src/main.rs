@@ -15,7 +15,7 @@ use softcatch_host::experiment;
 use softcatch_host::learn::demos::recording_csv;
 use softcatch_host::learn::motive::{AxisMap, MarkerNames, merge, read_emg, read_motive};
 use softcatch_host::learn::{LearnSettings, learn_with_data, plot};
-use softcatch_host::sim::{Scenario, load_model, method_name, simulate};
+use softcatch_host::sim::{Report, Scenario, load_model, method_name, simulate};
 
 /// Impact-friendly catching of falling objects with a Franka Panda or FR3: velocity-matching
 /// pre-catch planning, learned post-catch trajectories and variable impedance control.
@@ -432,8 +432,12 @@ impl SimArgs {
     }
 }
 
+/// `sim --ipc`: the report and the files written (the logger's CSV).
 #[cfg(feature = "ipc")]
-fn run_sim_ipc(a: &SimArgs, scenario: &Scenario) -> Result<(), Box<dyn std::error::Error>> {
+fn run_sim_ipc(
+    a: &SimArgs,
+    scenario: &Scenario,
+) -> Result<(Report, Vec<PathBuf>), Box<dyn std::error::Error>> {
     let config = catcher_config(a.config.as_deref())?;
     let model = load_model(a.model.as_deref())?;
     let prefix = a
@@ -467,7 +471,7 @@ fn run_sim_ipc(a: &SimArgs, scenario: &Scenario) -> Result<(), Box<dyn std::erro
         args.push(format!("{t:e}"));
     }
     let exe = std::env::current_exe()?;
-    let run = softcatch_host::sim_ipc::run_controller(
+    let report = softcatch_host::sim_ipc::run_controller(
         &exe,
         scenario,
         &args,
@@ -476,40 +480,14 @@ fn run_sim_ipc(a: &SimArgs, scenario: &Scenario) -> Result<(), Box<dyn std::erro
         &prefix,
         &log_path,
     )?;
-    if a.json {
-        println!("{}", run.json);
-    } else {
-        let j = &run.json;
-        println!(
-            "softcatch sim --ipc — {} at {:.0} cm through the channels under {prefix}",
-            method_name(scenario.method),
-            scenario.height * 100.0
-        );
-        for key in [
-            "final_phase",
-            "fault",
-            "safety_stop",
-            "ball_on_plate",
-            "fmax_n",
-            "loi_ns",
-            "dri",
-            "bti_ms",
-            "energy_j",
-            "impact_rel_velocity_mps",
-        ] {
-            println!("  {key:<28} {}", j[key]);
-        }
-        println!(
-            "  {:<28} {} ticks, median {:.1} µs, max {:.1} µs",
-            "controller tick", run.ticks, run.tick_us.0, run.tick_us.1
-        );
-        println!("  {:<28} {}", "logger", run.logger);
-    }
-    Ok(())
+    Ok((report, vec![log_path]))
 }
 
 #[cfg(not(feature = "ipc"))]
-fn run_sim_ipc(_: &SimArgs, _: &Scenario) -> Result<(), Box<dyn std::error::Error>> {
+fn run_sim_ipc(
+    _: &SimArgs,
+    _: &Scenario,
+) -> Result<(Report, Vec<PathBuf>), Box<dyn std::error::Error>> {
     Err("--ipc needs a build with the ipc feature: `cargo run --release -p softcatch-host --features ipc -- sim --ipc`".into())
 }
 
@@ -690,12 +668,30 @@ impl From<MethodArg> for Method {
 fn run_sim(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
     let scenario = a.scenario();
     scenario.validate()?;
-    if a.ipc {
-        return run_sim_ipc(a, &scenario);
+    let (report, files) = if a.ipc {
+        run_sim_ipc(a, &scenario)?
+    } else {
+        run_sim_in_process(a, &scenario)?
+    };
+    if a.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.table());
+        for f in &files {
+            println!("  wrote {}", f.display());
+        }
     }
+    Ok(())
+}
+
+/// `sim`: the report and the files written (the CSV log, the figures).
+fn run_sim_in_process(
+    a: &SimArgs,
+    scenario: &Scenario,
+) -> Result<(Report, Vec<PathBuf>), Box<dyn std::error::Error>> {
     let config = catcher_config(a.config.as_deref())?;
     let model = load_model(a.model.as_deref())?;
-    let run = simulate(&scenario, &config, Some(model))?;
+    let run = simulate(scenario, &config, Some(model))?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
     let csv = a
@@ -706,15 +702,7 @@ fn run_sim(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
     if !a.no_plots {
         files.extend(run.write_plots(&a.out)?);
     }
-    if a.json {
-        println!("{}", run.to_json());
-    } else {
-        print!("{}", run.table());
-        for f in &files {
-            println!("  wrote {}", f.display());
-        }
-    }
-    Ok(())
+    Ok((run.report(), files))
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]

@@ -12,6 +12,11 @@
 //! the scenario's ball overrides the configuration's `object_mass`, `restitution` and
 //! `object_radius`. The contact detector is given the fixture's plate (mass and centre of
 //! mass), as a user would enter their own plate's.
+//!
+//! What a run reports — the outcome in words, the table, the JSON — is [`report`]'s, shared
+//! with `sim --ipc`.
+
+pub mod report;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -19,14 +24,16 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 use softcatch_core::catcher::{
-    Catcher, CatcherConfig, CatcherError, Method, ObjectObservation, Phase, Status, TickInput,
-    TickOutput,
+    Catcher, CatcherConfig, CatcherError, Method, ObjectObservation, Phase, TickInput, TickOutput,
 };
 use softcatch_core::contact::ContactConfig;
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_fixtures::metrics::{self, Metrics, MetricsConfig, Sample};
 use softcatch_fixtures::{Plant, PlantConfig, RunStatus};
 
+pub use self::report::{
+    ControllerReport, IpcFigures, Outcome, PlantEnd, PlantReport, Report, outcome,
+};
 use crate::learn::plot::{self, Line, Panel};
 
 /// The shipped post-catch model (learned from the committed demonstrations).
@@ -168,20 +175,10 @@ pub struct SimRun {
     pub metrics: Metrics,
     /// The plant's final status.
     pub run_status: RunStatus,
-    /// The catcher's final phase.
-    pub final_phase: Phase,
-    /// The catcher's last non-nominal status, if any.
-    pub fault: Option<Status>,
-    /// Predicted catching time (robot clock) of the last plan before contact, s.
-    pub predicted_catch_time: Option<f64>,
-    /// Predicted relative velocity (z) at contact of the last plan, m/s.
-    pub predicted_relative_velocity: Option<f64>,
-    /// The impact forecast's largest |τ_i|/τ_max,i before contact, and its joint (1-based).
-    pub impact_forecast: Option<(f64, usize)>,
-    /// Time the contact was declared, s.
-    pub contact_time: Option<f64>,
-    /// Time Hold was entered, s.
-    pub hold_time: Option<f64>,
+    /// The fixture's half of the report: the metrics and where the ball ended.
+    pub plant: PlantReport,
+    /// What the catcher did: final phase, fault, plan, contact and hold times.
+    pub controller: ControllerReport,
     /// Wall time of the simulation loop, s.
     pub wall_time: f64,
 }
@@ -285,26 +282,7 @@ pub fn simulate(
     let mut rows = Vec::with_capacity(ticks);
     let mut samples = Vec::with_capacity(ticks + 1);
     let mut out = TickOutput::default();
-    let mut run = SimRun {
-        scenario: *scenario,
-        rows: Vec::new(),
-        metrics: metrics::compute(
-            &[Sample::from_observation(plant.observation())],
-            scenario.ball_mass,
-            RunStatus::Running,
-            &MetricsConfig::default(),
-        )
-        .map_err(|e| SimError::Output(format!("metrics: {e}")))?,
-        run_status: RunStatus::Running,
-        final_phase: Phase::Idle,
-        fault: None,
-        predicted_catch_time: None,
-        predicted_relative_velocity: None,
-        impact_forecast: None,
-        contact_time: None,
-        hold_time: None,
-        wall_time: 0.0,
-    };
+    let mut controller = ControllerReport::default();
     let start = Instant::now();
     let mut obs = *plant.observation();
     samples.push(Sample::from_observation(&obs));
@@ -322,24 +300,7 @@ pub fn simulate(
             object,
         };
         let status = catcher.step(&input, &mut out);
-        if status != Status::Nominal {
-            run.fault = Some(status);
-        }
-        if in_flight {
-            if let Some(c) = out.catching_point {
-                run.predicted_catch_time = Some(c.time);
-                run.predicted_relative_velocity = Some(c.relative_velocity().z);
-            }
-            if let Some(i) = out.impact {
-                run.impact_forecast = Some((i.worst_ratio, i.worst_joint + 1));
-            }
-        }
-        if out.phase == Phase::PostCatch && run.contact_time.is_none() {
-            run.contact_time = Some(obs.robot.time);
-        }
-        if out.phase == Phase::Hold && run.hold_time.is_none() {
-            run.hold_time = Some(obs.robot.time);
-        }
+        controller.record(obs.robot.time, in_flight, status, &out);
         let t = &obs.truth;
         let k = out.stiffness;
         rows.push(Row {
@@ -364,18 +325,24 @@ pub fn simulate(
             break;
         }
     }
-    run.wall_time = start.elapsed().as_secs_f64();
-    run.run_status = obs.status;
-    run.final_phase = catcher.phase();
-    run.metrics = metrics::compute(
+    let wall_time = start.elapsed().as_secs_f64();
+    controller.final_phase = catcher.phase();
+    let metrics = metrics::compute(
         &samples,
         scenario.ball_mass,
         obs.status,
         &MetricsConfig::default(),
     )
     .map_err(|e| SimError::Output(format!("metrics: {e}")))?;
-    run.rows = rows;
-    Ok(run)
+    Ok(SimRun {
+        scenario: *scenario,
+        rows,
+        plant: PlantReport::new(&metrics, &samples, &obs, &plant_config),
+        metrics,
+        run_status: obs.status,
+        controller,
+        wall_time,
+    })
 }
 
 /// The command-line name of a method.
@@ -387,148 +354,26 @@ pub fn method_name(m: Method) -> &'static str {
     }
 }
 
-fn opt(v: Option<f64>) -> serde_json::Value {
-    v.filter(|x| x.is_finite())
-        .map_or(serde_json::Value::Null, serde_json::Value::from)
-}
-
-/// The fixture-side fields of a run's JSON: the metrics of `m` for `scenario`.
-pub fn metrics_json(
-    scenario: &Scenario,
-    m: &Metrics,
-) -> serde_json::Map<String, serde_json::Value> {
-    let v = serde_json::json!({
-        "method": method_name(scenario.method),
-        "height_m": scenario.height,
-        "safety_stop": m.safety_stop.is_some(),
-        "safety_reason": m.safety_stop.map(|r| format!("{r}")),
-        "ball_on_plate": m.ball_on_plate,
-        "loi_ns": opt(m.loi),
-        "dri": opt(m.dri),
-        "bti_ms": opt(m.bti.map(|b| b * 1e3)),
-        "bti_contact_ms": opt(m.bti_contact.map(|b| b * 1e3)),
-        "energy_j": opt(m.energy),
-        "fmax_n": m.f_max,
-        "impact_rel_velocity_mps": opt(m.impact_relative_velocity),
-        "peak_norm_torque": m.peak_normalised_torque.to_vec(),
-        "settle_time_s": opt(m.settling_time),
-        "impact_time_s": opt(m.impact_time),
-    });
-    match v {
-        serde_json::Value::Object(map) => map,
-        _ => serde_json::Map::new(),
-    }
-}
-
 impl SimRun {
+    /// The run's report: outcome, table and JSON.
+    pub fn report(&self) -> Report {
+        Report {
+            scenario: self.scenario,
+            plant: self.plant.clone(),
+            controller: self.controller,
+            wall_time: self.wall_time,
+            ipc: None,
+        }
+    }
+
     /// The run as one JSON object (the fields of `softcatch sim --json`).
     pub fn to_json(&self) -> serde_json::Value {
-        let mut map = metrics_json(&self.scenario, &self.metrics);
-        for (k, v) in [
-            (
-                "final_phase",
-                serde_json::json!(format!("{:?}", self.final_phase)),
-            ),
-            (
-                "fault",
-                serde_json::json!(self.fault.map(|s| format!("{s:?}"))),
-            ),
-            (
-                "predicted_rel_velocity_mps",
-                opt(self.predicted_relative_velocity),
-            ),
-            (
-                "impact_forecast_worst_ratio",
-                opt(self.impact_forecast.map(|f| f.0)),
-            ),
-            ("contact_declared_s", opt(self.contact_time)),
-            ("hold_s", opt(self.hold_time)),
-            ("wall_time_s", serde_json::json!(self.wall_time)),
-        ] {
-            map.insert(k.to_owned(), v);
-        }
-        serde_json::Value::Object(map)
+        self.report().to_json()
     }
 
-    /// A readable table of the metrics.
+    /// A readable table of the run.
     pub fn table(&self) -> String {
-        let m = &self.metrics;
-        let f = |v: Option<f64>, unit: &str, scale: f64, digits: usize| match v {
-            Some(x) if x.is_finite() => format!("{:.*} {unit}", digits, x * scale),
-            _ => "—".to_owned(),
-        };
-        let mut s = String::new();
-        let sc = &self.scenario;
-        let _ = writeln!(
-            s,
-            "softcatch sim — {} catching a {:.2} kg ball (r {:.1} mm) dropped {:.0} cm \
-             (offset {:+.3}, {:+.3} m), seed {}",
-            method_name(sc.method),
-            sc.ball_mass,
-            sc.ball_radius * 1e3,
-            sc.height * 1e2,
-            sc.offset_x,
-            sc.offset_y,
-            sc.seed
-        );
-        let stop = match m.safety_stop {
-            Some(r) => format!("yes — {r}"),
-            None => "no".to_owned(),
-        };
-        let rows: [(&str, String); 13] = [
-            (
-                "outcome",
-                format!("{:?}, catcher in {:?}", self.run_status, self.final_phase),
-            ),
-            ("safety stop", stop),
-            ("ball on plate at end", format!("{}", m.ball_on_plate)),
-            ("F_max", format!("{:.1} N", m.f_max)),
-            ("LOI", f(m.loi, "N·s", 1.0, 2)),
-            ("DRI", f(m.dri, "", 1.0, 3)),
-            ("BTI (F_z ≥ 0)", f(m.bti, "ms", 1e3, 0)),
-            ("BTI (contact flag)", f(m.bti_contact, "ms", 1e3, 0)),
-            ("E", f(m.energy, "J", 1.0, 2)),
-            (
-                "relative velocity at impact",
-                format!(
-                    "{} (planned {})",
-                    f(m.impact_relative_velocity, "m/s", 1.0, 2),
-                    f(
-                        self.predicted_relative_velocity.map(f64::abs),
-                        "m/s",
-                        1.0,
-                        2
-                    )
-                ),
-            ),
-            (
-                "peak |τ_i|/τ_max,i",
-                format!(
-                    "{:.2} (joint {}); all: {}",
-                    m.peak_normalised_torque[m.peak_torque_joint],
-                    m.peak_torque_joint + 1,
-                    m.peak_normalised_torque
-                        .iter()
-                        .map(|x| format!("{x:.2}"))
-                        .collect::<Vec<_>>()
-                        .join(" ")
-                ),
-            ),
-            ("settling time", f(m.settling_time, "s", 1.0, 3)),
-            ("wall time", format!("{:.3} s", self.wall_time)),
-        ];
-        for (k, v) in rows {
-            let _ = writeln!(s, "  {k:<28} {v}");
-        }
-        if let Some((ratio, joint)) = self.impact_forecast {
-            let _ = writeln!(
-                s,
-                "  {:<28} {ratio:.2} of τ_max on joint {joint}{}",
-                "impact forecast (pre-catch)",
-                if ratio > 1.0 { " — flagged" } else { "" }
-            );
-        }
-        s
+        self.report().table()
     }
 
     /// Writes the per-tick CSV log.
@@ -603,7 +448,7 @@ impl SimRun {
                 markers: vec![],
             },
         ];
-        let catch = self.predicted_catch_time;
+        let catch = self.controller.predicted_catch_time;
         let fig5b = [
             Panel {
                 title: format!("{name}: EE velocity z (marker: predicted catching point)"),

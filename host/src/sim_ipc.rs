@@ -18,9 +18,11 @@
 //!
 //! The link's frames (little-endian f64): fixture → controller `b'S'` + [`STATE_VALUES`] values
 //! (time, q, dq, τ_J, EE position, EE quaternion (x, y, z, w), J column-major, M column-major,
-//! coriolis), or `b'E'` + u32 length + the run's metrics as JSON at the end; controller →
-//! fixture 7 torques. The metrics are computed by the fixture, which alone knows the ground
-//! truth; the controller never sees it.
+//! coriolis), or `b'E'` + u32 length + the fixture's half of the report ([`PlantReport`], JSON)
+//! at the end; controller → fixture 7 torques. The metrics are computed by the fixture, which
+//! alone knows the ground truth; the controller never sees it. The controller completes the
+//! report with its own half, so `sim --ipc` prints what `sim` prints ([`Report`]), plus the
+//! data path's figures.
 
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::Path;
@@ -29,7 +31,7 @@ use std::time::Instant;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use softcatch_core::catcher::{
-    CatcherConfig, LogRecord, ObjectObservation, Phase, Status, TickInput, TickOutput,
+    CatcherConfig, LogRecord, ObjectObservation, Phase, TickInput, TickOutput,
 };
 use softcatch_core::plan::PlanStatus;
 use softcatch_core::predict::{Ballistic, GRAVITY};
@@ -39,7 +41,9 @@ use softcatch_fixtures::{Plant, RunStatus};
 use softcatch_shm::ipc::Channels;
 use softcatch_shm::{ControllerLog, Header, ObservationSource, WrenchSample};
 
-use crate::sim::{Model, Scenario, SimError, build_catcher, metrics_json};
+use crate::sim::{
+    ControllerReport, IpcFigures, Model, PlantReport, Report, Scenario, SimError, build_catcher,
+};
 
 /// Values in one robot-state frame.
 pub const STATE_VALUES: usize = 1 + 7 * 3 + 3 + 4 + 42 + 49 + 7;
@@ -179,15 +183,17 @@ pub fn run_fixture(
             break;
         }
     }
-    let status = plant.observation().status;
+    let last = plant.observation();
     let m = metrics::compute(
         &samples,
         scenario.ball_mass,
-        status,
+        last.status,
         &MetricsConfig::default(),
     )
     .map_err(|e| SimError::Output(format!("metrics: {e}")))?;
-    let json = serde_json::Value::Object(metrics_json(scenario, &m)).to_string();
+    let report = PlantReport::new(&m, &samples, last, &plant_config);
+    let json = serde_json::to_string(&report)
+        .map_err(|e| SimError::Output(format!("fixture report: {e}")))?;
     output.write_all(b"E").map_err(io("robot link"))?;
     output
         .write_all(&(json.len() as u32).to_le_bytes())
@@ -266,23 +272,10 @@ pub fn controller_log(
     }
 }
 
-/// What the controller side of an `--ipc` run measured, with the fixture's metrics.
-#[derive(Debug, Clone)]
-pub struct IpcRun {
-    /// The fixture's metrics and the controller's figures, one JSON object.
-    pub json: serde_json::Value,
-    /// Ticks run.
-    pub ticks: usize,
-    /// Controller tick (read channels, step, publish log) median and max, µs.
-    pub tick_us: (f64, f64),
-    /// What the logger reported.
-    pub logger: String,
-}
-
 /// The controller process of `softcatch sim --ipc`: starts the fixture (`exe sim-fixture`)
 /// and the logger (`exe log`) and runs the catch through the channels under `prefix`.
 /// `fixture_args` are the scenario's flags for the fixture process; `log_path` the logger's
-/// CSV.
+/// CSV. Returns the run's report: the fixture's half as it sent it, the controller's own.
 pub fn run_controller(
     exe: &Path,
     scenario: &Scenario,
@@ -291,7 +284,7 @@ pub fn run_controller(
     model: Option<Model>,
     prefix: &str,
     log_path: &Path,
-) -> Result<IpcRun, SimError> {
+) -> Result<Report, SimError> {
     let plant_config = scenario.plant_config()?;
     let mut catcher = build_catcher(scenario, config, &plant_config, model)?;
     let channels = Channels::new(prefix, "softcatch-sim-controller").map_err(ipc_err)?;
@@ -349,10 +342,10 @@ pub fn run_controller(
     // Sized for the whole run: no allocation in the tick loop.
     let ticks = (scenario.duration / softcatch_core::limits::CONTROL_PERIOD).round() as usize;
     let mut tick_ns = Vec::with_capacity(ticks + 1);
-    let mut fault = None;
+    let mut controller = ControllerReport::default();
     let started = Instant::now();
     let mut frame = [0u8; STATE_VALUES * 8];
-    let fixture_json = loop {
+    let plant = loop {
         let mut tag = [0u8; 1];
         link_in.read_exact(&mut tag).map_err(io("robot link"))?;
         if tag[0] == b'E' {
@@ -360,8 +353,8 @@ pub fn run_controller(
             link_in.read_exact(&mut len).map_err(io("robot link"))?;
             let mut text = vec![0u8; u32::from_le_bytes(len) as usize];
             link_in.read_exact(&mut text).map_err(io("robot link"))?;
-            break serde_json::from_slice::<serde_json::Value>(&text)
-                .map_err(|e| SimError::Output(format!("fixture metrics: {e}")))?;
+            break serde_json::from_slice::<PlantReport>(&text)
+                .map_err(|e| SimError::Output(format!("fixture report: {e}")))?;
         }
         link_in.read_exact(&mut frame).map_err(io("robot link"))?;
         let t0 = Instant::now();
@@ -394,9 +387,7 @@ pub fn run_controller(
             object: object_info,
         };
         let status = catcher.step(&input, &mut out);
-        if status != Status::Nominal {
-            fault = Some(status);
-        }
+        controller.record(robot.time, in_flight, status, &out);
         let elapsed = t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
         let record = controller_log(
             &out.log,
@@ -423,23 +414,18 @@ pub fn run_controller(
     tick_ns.sort_by(f64::total_cmp);
     let median = tick_ns.get(tick_ns.len() / 2).copied().unwrap_or(0.0) * 1e-3;
     let max = tick_ns.last().copied().unwrap_or(0.0) * 1e-3;
-    let mut json = fixture_json;
-    if let serde_json::Value::Object(map) = &mut json {
-        map.insert(
-            "final_phase".into(),
-            format!("{:?}", catcher.phase()).into(),
-        );
-        map.insert("fault".into(), fault.map(|s| format!("{s:?}")).into());
-        map.insert("ipc_ticks".into(), tick_ns.len().into());
-        map.insert("controller_tick_median_us".into(), median.into());
-        map.insert("controller_tick_max_us".into(), max.into());
-        map.insert("logger".into(), rest.trim().to_owned().into());
-        map.insert("wall_time_s".into(), wall.into());
-    }
-    Ok(IpcRun {
-        json,
-        ticks: tick_ns.len(),
-        tick_us: (median, max),
-        logger: rest.trim().to_owned(),
+    controller.final_phase = catcher.phase();
+    Ok(Report {
+        scenario: *scenario,
+        plant,
+        controller,
+        wall_time: wall,
+        ipc: Some(IpcFigures {
+            prefix: prefix.to_owned(),
+            ticks: tick_ns.len(),
+            tick_median_us: median,
+            tick_max_us: max,
+            logger: rest.trim().to_owned(),
+        }),
     })
 }
