@@ -1,5 +1,6 @@
 //! `softcatch sim` end to end: each method on the default scenario prints one JSON object with
-//! every documented field and values that obey the physics' invariants; bad flags, config and
+//! every documented field and values that obey the physics' invariants; the table leads with
+//! the outcome in words, stays aligned and never prints a negative zero; bad flags, config and
 //! model files are refused with a message that names them.
 
 use std::path::PathBuf;
@@ -19,9 +20,11 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-const FIELDS: [&str; 15] = [
+const FIELDS: [&str; 25] = [
     "method",
     "height_m",
+    "outcome",
+    "outcome_text",
     "safety_stop",
     "safety_reason",
     "ball_on_plate",
@@ -31,10 +34,18 @@ const FIELDS: [&str; 15] = [
     "energy_j",
     "fmax_n",
     "impact_rel_velocity_mps",
+    "plate_velocity_at_contact_mps",
     "peak_norm_torque",
     "settle_time_s",
+    "impact_time_s",
+    "bti_contact_ms",
     "wall_time_s",
     "final_phase",
+    "fault",
+    "predicted_rel_velocity_mps",
+    "impact_forecast_worst_ratio",
+    "contact_declared_s",
+    "hold_s",
 ];
 
 #[test]
@@ -87,8 +98,24 @@ fn each_method_prints_valid_json_with_every_field() {
         assert_eq!(v["safety_stop"], false, "{method}: {v}");
         assert!(v["safety_reason"].is_null(), "{method}: {v}");
         assert_eq!(v["ball_on_plate"], true, "{method}: {v}");
+        assert_eq!(v["outcome"], "caught", "{method}: {v}");
+        let text = v["outcome_text"].as_str().unwrap();
+        let hold = v["hold_s"].as_f64().unwrap();
+        assert_eq!(
+            text,
+            format!("caught and held (Hold at {hold:.2} s)"),
+            "{method}"
+        );
         let rel = v["impact_rel_velocity_mps"].as_f64().unwrap();
         assert!(rel > 0.0 && rel < 2.5, "{method}: closing speed {rel}");
+        // FP-IC waits where it is; velocity matching moves the plate down with the ball.
+        let plate = v["plate_velocity_at_contact_mps"].as_f64().unwrap();
+        assert!(plate.is_finite(), "{method}: plate velocity {plate}");
+        if method == "fp-ic" {
+            assert!(plate.abs() < 0.02, "{method}: plate velocity {plate}");
+        } else {
+            assert!(plate < -0.05, "{method}: plate velocity {plate}");
+        }
         let csv = std::fs::read_to_string(out.join(format!("{method}_log.csv"))).unwrap();
         let mut lines = csv.lines();
         let header = lines.next().unwrap();
@@ -117,6 +144,103 @@ fn the_table_and_figures_are_written() {
         let bytes = std::fs::read(out.join(f)).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{f}");
     }
+}
+
+/// Tokens of `text` that are a zero written with a minus sign (`-0`, `-0.00`).
+fn negative_zeros(text: &str) -> Vec<&str> {
+    text.split_whitespace()
+        .map(|t| t.trim_matches(|c: char| matches!(c, '(' | ')' | ',' | ';' | ':')))
+        .filter(|t| t.starts_with('-') && t.parse::<f64>().is_ok_and(|x| x == 0.0))
+        .collect()
+}
+
+#[test]
+fn the_table_leads_with_the_outcome_and_never_prints_minus_zero() {
+    let out = scratch("table");
+    // A nearly dead ball never leaves the plate: both BTIs are zero, which the metrics sum to
+    // −0.
+    let o = softcatch(&[
+        "sim",
+        "--restitution",
+        "0.05",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    println!("{text}");
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("softcatch sim — vm-vic"), "{text}");
+    let first = lines[1];
+    assert!(
+        first.starts_with("  outcome ") && first.contains("caught and held (Hold at "),
+        "the first row must say what happened: {first}"
+    );
+    let bti = lines
+        .iter()
+        .find_map(|l| l.strip_prefix("  BTI (F_z ≥ 0)"))
+        .and_then(|v| v.trim().strip_suffix(" ms"))
+        .and_then(|v| v.parse::<f64>().ok());
+    assert_eq!(
+        bti,
+        Some(0.0),
+        "this run is meant to have a zero BTI:\n{text}"
+    );
+    assert!(!text.contains("-0 "), "{text}");
+    assert_eq!(negative_zeros(&text), Vec::<&str>::new(), "{text}");
+    // Every row's value starts in the same column.
+    for l in &lines[1..] {
+        let chars: Vec<char> = l.chars().collect();
+        if l.starts_with("  wrote ") {
+            continue;
+        }
+        assert!(
+            chars.len() > 31 && chars[30] == ' ' && chars[31] != ' ',
+            "misaligned row: {l:?}"
+        );
+    }
+    let plate = lines
+        .iter()
+        .find(|l| l.starts_with("  plate velocity at contact "))
+        .unwrap_or_else(|| panic!("no plate velocity row:\n{text}"));
+    assert!(plate.ends_with(" m/s (down)"), "{plate}");
+}
+
+#[test]
+fn a_ball_released_beside_the_plate_is_reported_dropped() {
+    let out = scratch("dropped");
+    let args = [
+        "sim",
+        "--offset-x",
+        "0.2",
+        "--duration",
+        "1",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = softcatch(&[&args[..], &["--json"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    println!("{v}");
+    assert_eq!(v["outcome"], "dropped", "{v}");
+    let words = v["outcome_text"].as_str().unwrap();
+    assert!(
+        words.starts_with("dropped: ball missed the plate, hit the floor at "),
+        "{words}"
+    );
+    assert!(v["plate_velocity_at_contact_mps"].is_null(), "{v}");
+    assert_eq!(v["ball_on_plate"], false);
+    let o = softcatch(&args);
+    let text = String::from_utf8_lossy(&o.stdout);
+    let first = text.lines().nth(1).unwrap_or_default();
+    assert_eq!(first, format!("  {:<28} {words}", "outcome"));
+    assert!(
+        text.contains("  plate velocity at contact    —\n"),
+        "{text}"
+    );
+    assert_eq!(negative_zeros(&text), Vec::<&str>::new(), "{text}");
 }
 
 fn refused(args: &[&str], names: &[&str]) {
