@@ -102,6 +102,30 @@ impl Default for PlannerConfig {
 
 const AXIS_NAMES: [&str; AXES] = ["x", "y", "z", "rx", "ry", "rz"];
 
+/// The order in which a plan solves the axes: the vertical one last ([`Planner::plan_with`]).
+const SOLVE_ORDER: [usize; AXES] = [0, 1, 3, 4, 5, 2];
+
+/// Supplies an axis's velocity and acceleration bounds just before the planner solves it
+/// ([`Planner::plan_with`]).
+pub trait AxisBoundsHook {
+    /// The bounds (velocity, acceleration; m/s and m/s² or rad/s and rad/s²) for `axis`, given
+    /// the velocities this tick's plan has found so far (`solved[i]`, empty for an axis not yet
+    /// solved) and every axis's initial velocity v₋₁; `None` keeps the current bounds.
+    fn bounds(
+        &mut self,
+        axis: usize,
+        solved: &[&[f64]; AXES],
+        initial: &[f64; AXES],
+    ) -> Option<(f64, f64)>;
+}
+
+/// No hook: every axis keeps the bounds last set.
+impl AxisBoundsHook for () {
+    fn bounds(&mut self, _: usize, _: &[&[f64]; AXES], _: &[f64; AXES]) -> Option<(f64, f64)> {
+        None
+    }
+}
+
 /// Work units of one polish round ([`Settings::work_budget`]).
 const POLISH_ROUND_WORK: u32 = 2;
 
@@ -390,7 +414,8 @@ impl<const N: usize> Planner<N> {
     }
 
     /// Plans from the EE `pose` and `twist` at time `now` (s) for an object in ballistic flight
-    /// whose epoch state was estimated at `object_time` (s, same clock).
+    /// whose epoch state was estimated at `object_time` (s, same clock), with the bounds last
+    /// set.
     pub fn plan(
         &mut self,
         now: f64,
@@ -398,6 +423,33 @@ impl<const N: usize> Planner<N> {
         twist: &Twist,
         object: &Ballistic,
         object_time: f64,
+    ) -> &Plan {
+        self.plan_with(now, pose, twist, object, object_time, &mut ())
+    }
+
+    /// The solutions of `axes` from this tick's solves, indexed by axis (the others empty).
+    fn solved_so_far(&self, axes: &[usize]) -> [&[f64]; AXES] {
+        let mut out: [&[f64]; AXES] = [&[]; AXES];
+        for &a in axes {
+            if let (Some(slot), Some(s)) = (out.get_mut(a), self.solvers.get(a)) {
+                *slot = s.solution();
+            }
+        }
+        out
+    }
+
+    /// [`Self::plan`] with each axis's bounds asked of `bounds` just before that axis is
+    /// solved. The axes are solved in the order x, y, rx, ry, rz, z: the vertical axis — the
+    /// catch's — comes last, so its bounds can take what the other plans leave of the joint
+    /// limits, and it gets what the shared work budget leaves.
+    pub fn plan_with(
+        &mut self,
+        now: f64,
+        pose: &Pose,
+        twist: &Twist,
+        object: &Ballistic,
+        object_time: f64,
+        bounds: &mut impl AxisBoundsHook,
     ) -> &Plan {
         if let Err(e) = self.check_inputs(now, pose, twist, object_time) {
             self.plan.status = PlanStatus::InvalidInput(e);
@@ -462,9 +514,18 @@ impl<const N: usize> Planner<N> {
         ];
         let mut all_solved = true;
         let mut work_left = cfg.work_budget;
-        for (i, solver) in self.solvers.iter_mut().enumerate() {
+        let initial = measured.map(|m| m.1);
+        for (n, &i) in SOLVE_ORDER.iter().enumerate() {
+            if let Some((v, a)) = {
+                let solved = self.solved_so_far(&SOLVE_ORDER[..n]);
+                bounds.bounds(i, &solved, &initial)
+            } {
+                // A refused bound keeps the last ones (the hook's values are not trusted).
+                let _ = self.solvers[i].set_rate_limits(v, a);
+            }
+            let solver = &mut self.solvers[i];
             // What the axes before left, less one polish round for each axis after this one.
-            let reserved = POLISH_ROUND_WORK * (AXES - 1 - i) as u32;
+            let reserved = POLISH_ROUND_WORK * (AXES - 1 - n) as u32;
             let share = work_left
                 .saturating_sub(reserved)
                 .min(cfg.settings.work_budget);

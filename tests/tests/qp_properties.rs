@@ -513,6 +513,8 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
     let pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
     for p in &mut planners {
         p.reset(UnitQuaternion::identity());
+        // Bounds of the size the catcher derives from the arm at its catch pose.
+        p.set_rate_limits(2, 1.1, 6.7).unwrap();
     }
     let mut converged_at = None;
     for k in 0..10 {
@@ -523,7 +525,7 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
         assert_eq!(reference.status, PlanStatus::Planned);
         let work: u32 = plan.axes.iter().map(|a| a.work).sum();
         assert!(work <= budget, "plan {k}: {work} > {budget}");
-        let dv = budgeted.acceleration_max * budgeted.dt;
+        let dv = 6.7 * budgeted.dt;
         assert!(plan.velocity[2].abs() <= dv + 1e-12, "plan {k}: {plan:?}");
         if k == 0 {
             assert_eq!(
@@ -556,7 +558,9 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
     );
     let k = converged_at.expect("the budgeted solve converges over plans");
     println!("budget {budget}: the cold solve converged in plan {k}");
-    assert!(k <= 4, "{k}");
+    // Measured: plan 5 (20 ms into the flight) with the catcher's vertical weights and bounds
+    // of this size; the paper's weights and the 1 m/s, 6 m/s² bounds converged in plan 3.
+    assert!(k <= 6, "{k}");
 }
 
 #[test]

@@ -190,7 +190,27 @@ impl<const N: usize> AxisSolver<N> {
         config.limits.acceleration_max = acceleration_max;
         config.validate()?;
         self.config = config;
+        let (old_lo, old_hi) = (self.lo, self.hi);
         (self.lo, self.hi) = config.bounds();
+        // The warm start keeps its active set: a slack (and a velocity) at an old bound moves
+        // to the new one, so the eager polish guesses the same rows as active.
+        for c in [RATE, VELOCITY] {
+            let tol = 1e-9 * old_hi[c];
+            for k in 0..self.horizon {
+                let z = self.z[c][k];
+                let moved = if z >= old_hi[c] - tol {
+                    self.hi[c]
+                } else if z <= old_lo[c] + tol {
+                    self.lo[c]
+                } else {
+                    continue;
+                };
+                self.z[c][k] = moved;
+                if c == VELOCITY {
+                    self.x[k] = moved;
+                }
+            }
+        }
         Ok(())
     }
 
