@@ -7,14 +7,16 @@
 //! ```text
 //! e      = [p_d − p ; log(q_d ⊗ q⁻¹)]       pose error in O, m and rad (short way: q_d·q ≥ 0)
 //! ė      = ẋ_d − J·q̇                         twist error, m/s and rad/s
-//! F      = K·e + D·ė                          commanded wrench at the EE origin, N and Nm
-//! τ_null = (I − Jᵀ Λ J M⁻¹)·(k_n (q_n − q) − d_n q̇)   posture torque in the dynamically
-//!                                             consistent null space, Λ = (J M⁻¹ Jᵀ)⁻¹
+//! F      = K·e + D·ė + Λ·ẍ_d                  commanded wrench at the EE origin, N and Nm,
+//!                                             with the target's acceleration fed forward
+//! τ_null = (I − Jᵀ Λ J M⁻¹)·(k_n (q_n − q) + d_n (q̇_n − q̇))   posture torque in the
+//!                                             dynamically consistent null space, Λ = (J M⁻¹ Jᵀ)⁻¹
 //! τ      = Jᵀ F + τ_null + C(q, q̇)q̇
 //! ```
 //!
-//! followed by saturation to a fraction of τ_max and, against the last commanded torque, to a
-//! fraction of the robot's torque-rate limit — the same chain as franka_example_controllers'
+//! followed by saturation to a fraction of τ_max — of the command plus the gravity torque the
+//! robot adds (the state's `gravity`), since the joints carry both — and, against the last
+//! commanded torque, to a fraction of the robot's torque-rate limit — the same chain as franka_example_controllers'
 //! Cartesian impedance example (error → wrench → Jᵀ → null space → Coriolis → saturation), with
 //! fixed-size matrices and no locks.
 //!
@@ -209,8 +211,15 @@ pub struct Target {
     pub pose: Pose,
     /// Desired EE twist ẋ_d in `O`, m/s and rad/s.
     pub twist: Twist,
+    /// Desired EE acceleration ẍ_d in `O`, m/s² and rad/s²: fed forward as Λ·ẍ_d, so the EE
+    /// follows an accelerating target without the lag K·e = Λ·ẍ_d would otherwise need. Zero
+    /// for none.
+    pub acceleration: Twist,
     /// Desired joint posture q_n for the null-space term, rad.
     pub posture: Vector7,
+    /// Desired joint velocity q̇_n for the null-space term, rad/s: the self-motion the null
+    /// space damps towards (zero damps all self-motion).
+    pub joint_velocity: Vector7,
 }
 
 /// The stiffness to apply this tick. Damping follows from it (see [`DampingDesign`]).
@@ -398,7 +407,8 @@ impl CartesianImpedance {
     pub fn compute(&mut self, state: &RobotState, target: &Target, gains: &Gains) -> Output {
         match self.law(state, target, gains) {
             Ok(law) => {
-                let (torque, torque_saturated, rate_limited) = self.saturate(&law.torque);
+                let (torque, torque_saturated, rate_limited) =
+                    self.saturate(&law.torque, &state.gravity);
                 self.last = torque;
                 Output {
                     torque,
@@ -451,20 +461,24 @@ impl CartesianImpedance {
             }
             _ => element_wise_damping(&stiffness, zeta),
         };
+        let feedforward = match &inertia {
+            Some(c) => c.solve(&target.acceleration.to_vector()),
+            None => Vector6::zeros(),
+        };
         let wrench = stiffness * pose_error + damping * twist_error;
         let jt = state.jacobian.transpose();
 
         let null_space = match &inertia {
             Some(c) => {
                 let posture = (target.posture - state.q) * self.config.null_space_stiffness
-                    - state.dq * self.config.null_space_damping;
+                    + (target.joint_velocity - state.dq) * self.config.null_space_damping;
                 // J M⁻¹ τ₀ = (M⁻¹Jᵀ)ᵀ τ₀ (M symmetric); Λ·y by the Cholesky factor of Λ⁻¹.
                 let y = minv_jt.transpose() * posture;
                 posture - jt * c.solve(&y)
             }
             None => Vector7::zeros(),
         };
-        let torque = jt * wrench + null_space + state.coriolis;
+        let torque = jt * (wrench + feedforward) + null_space + state.coriolis;
         if !torque.iter().all(|t| t.is_finite()) {
             return Err(ControlFault::NonFiniteResult);
         }
@@ -478,14 +492,17 @@ impl CartesianImpedance {
         })
     }
 
-    /// Clamps to the torque limit, then to one rate step from the last command (the last
-    /// command is inside the torque limit, so both bounds hold).
-    fn saturate(&self, raw: &Vector7) -> (Vector7, bool, bool) {
+    /// Clamps so that the joint carries at most the torque limit with the robot's gravity
+    /// torque `gravity` added, then to one rate step from the last command (the last command is
+    /// inside the command's own limit, so the rate step never breaks it).
+    fn saturate(&self, raw: &Vector7, gravity: &Vector7) -> (Vector7, bool, bool) {
         let (mut saturated, mut limited) = (false, false);
         let mut out = Vector7::zeros();
         for j in 0..JOINTS {
             let (lim, step, last) = (self.torque_limit[j], self.torque_step[j], self.last[j]);
-            let t = raw[j].clamp(-lim, lim);
+            // With more gravity than the limit (a bad model) the command's own limit remains.
+            let g = gravity[j].clamp(-lim, lim);
+            let t = raw[j].clamp(-lim - g, lim - g).clamp(-lim, lim);
             saturated |= t != raw[j];
             let r = t.clamp(last - step, last + step);
             limited |= r != t;
@@ -537,7 +554,12 @@ fn validate_target(target: &Target) -> Result<(), InputError> {
         });
     }
     all_finite("target.twist", target.twist.to_vector().iter())?;
+    all_finite(
+        "target.acceleration",
+        target.acceleration.to_vector().iter(),
+    )?;
     all_finite("target.posture", target.posture.iter())?;
+    all_finite("target.joint_velocity", target.joint_velocity.iter())?;
     Ok(())
 }
 

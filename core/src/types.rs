@@ -183,6 +183,9 @@ pub struct RobotState {
     pub mass: Matrix7,
     /// Coriolis and centrifugal torques C(q, dq)·dq, Nm.
     pub coriolis: Vector7,
+    /// Gravity torques g(q) the robot adds to the command, Nm (libfranka `Model::gravity`;
+    /// zero if unknown): the joints carry command + gravity, and the torque limit bounds both.
+    pub gravity: Vector7,
 }
 
 impl RobotState {
@@ -203,6 +206,7 @@ impl RobotState {
         all_finite("robot_state.jacobian", self.jacobian.iter())?;
         all_finite("robot_state.mass", self.mass.iter())?;
         all_finite("robot_state.coriolis", self.coriolis.iter())?;
+        all_finite("robot_state.gravity", self.gravity.iter())?;
         Ok(())
     }
 

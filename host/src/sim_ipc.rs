@@ -18,7 +18,7 @@
 //!
 //! The link's frames (little-endian f64): fixture → controller `b'S'` + [`STATE_VALUES`] values
 //! (time, q, dq, τ_J, EE position, EE quaternion (x, y, z, w), J column-major, M column-major,
-//! coriolis), or `b'E'` + u32 length + the fixture's half of the report ([`PlantReport`], JSON)
+//! coriolis, gravity), or `b'E'` + u32 length + the fixture's half of the report ([`PlantReport`], JSON)
 //! at the end; controller → fixture 7 torques. The metrics are computed by the fixture, which
 //! alone knows the ground truth; the controller never sees it. The controller completes the
 //! report with its own half, so `sim --ipc` prints what `sim` prints ([`Report`]), plus the
@@ -46,7 +46,7 @@ use crate::sim::{
 };
 
 /// Values in one robot-state frame.
-pub const STATE_VALUES: usize = 1 + 7 * 3 + 3 + 4 + 42 + 49 + 7;
+pub const STATE_VALUES: usize = 1 + 7 * 3 + 3 + 4 + 42 + 49 + 7 + 7;
 
 fn io(what: &str) -> impl Fn(std::io::Error) -> SimError + '_ {
     move |e| SimError::Output(format!("{what}: {e}"))
@@ -82,6 +82,7 @@ pub fn encode_state(s: &RobotState) -> [f64; STATE_VALUES] {
         .iter()
         .chain(s.mass.iter())
         .chain(s.coriolis.iter())
+        .chain(s.gravity.iter())
         .for_each(|x| put(*x));
     v
 }
@@ -103,6 +104,7 @@ pub fn decode_state(v: &[f64; STATE_VALUES]) -> RobotState {
         jacobian: Matrix6x7::from_column_slice(&v[29..71]),
         mass: softcatch_core::Matrix7::from_column_slice(&v[71..120]),
         coriolis: seven(120),
+        gravity: seven(127),
     }
 }
 

@@ -111,6 +111,7 @@ impl Setup {
             jacobian: self.arm.ee_jacobian(&kin),
             mass: self.arm.mass_matrix(&kin),
             coriolis: self.arm.coriolis(&kin, dq),
+            gravity: Vector7::zeros(),
         }
     }
 }

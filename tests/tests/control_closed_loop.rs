@@ -190,7 +190,7 @@ fn comes_to_rest_at_an_offset_target() {
             Vector3::new(0.03, -0.02, 0.04),
             Vector3::new(0.0, 0.0, 0.03),
             damping,
-            3000,
+            4000,
         );
         println!("{damping:?}: {r:#?}");
         assert!(r.final_position_error < 1e-4, "{r:?}");

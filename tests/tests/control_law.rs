@@ -35,6 +35,7 @@ fn hold(state: &RobotState) -> Target {
         pose: state.ee_pose,
         twist: Twist::default(),
         posture: state.q,
+        ..Default::default()
     }
 }
 

@@ -34,6 +34,7 @@ fn state(rng: &mut impl Rng, tick: usize) -> RobotState {
         jacobian: random::jacobian(rng),
         mass: random::spd_mass(rng, mass_scale),
         coriolis: random::uniform_matrix(rng, 5.0),
+        gravity: Vector7::zeros(),
     }
 }
 
@@ -50,6 +51,7 @@ fn target(rng: &mut impl Rng, s: &RobotState) -> Target {
             angular: random::uniform_matrix(rng, 2.0),
         },
         posture: s.q + random::uniform_matrix::<7, 1>(rng, 0.5),
+        ..Default::default()
     }
 }
 
