@@ -273,12 +273,12 @@ pub struct PlanBoundsConfig {
 }
 
 impl Default for PlanBoundsConfig {
-    /// 80 % of the joint velocity limits, 100 % of the joint acceleration limits; 0.2 m/s and
+    /// 75 % of the joint velocity limits, 100 % of the joint acceleration limits; 0.2 m/s and
     /// 2 m/s² kept for each horizontal axis, 0.3 rad/s and 3 rad/s² for each rotation; no
     /// joint bound cut below 20 %.
     fn default() -> Self {
         Self {
-            joint_speed_fraction: 0.8,
+            joint_speed_fraction: 0.75,
             joint_acceleration_fraction: 1.0,
             lateral_speed: 0.2,
             lateral_acceleration: 2.0,

@@ -10,12 +10,12 @@
 //! [catcher]
 //! pre_catch_stiffness = 750.0     # N/m
 //! rotational_stiffness = 80.0     # Nm/rad
-//! joint_speed_fraction = 0.5
+//! joint_speed_fraction = 0.8      # of the joint velocity limits, impact jump included
 //! kmp_lateral = false
 //!
 //! [planner]
 //! dt = 0.004                      # s, a whole number of controller periods
-//! velocity_max = 1.0              # m/s
+//! velocity_max = 1.7              # m/s, a cap on the bounds the joint limits give
 //!
 //! [controller]
 //! damping = "double-diagonalisation"   # or "element-wise" (the paper's)
@@ -103,6 +103,12 @@ struct CatcherSection {
     max_tick_gap: Option<f64>,
     object_max_age: Option<f64>,
     joint_speed_fraction: Option<f64>,
+    joint_acceleration_fraction: Option<f64>,
+    lateral_speed: Option<f64>,
+    lateral_acceleration: Option<f64>,
+    angular_speed: Option<f64>,
+    angular_acceleration: Option<f64>,
+    follow_null_space: Option<bool>,
     hold_speed: Option<f64>,
     hold_time: Option<f64>,
     kmp_lateral: Option<bool>,
@@ -117,6 +123,9 @@ struct CatcherSection {
 #[serde(deny_unknown_fields)]
 struct PlannerSection {
     dt: Option<f64>,
+    vertical_alpha: Option<f64>,
+    vertical_beta: Option<f64>,
+    vertical_gamma: Option<f64>,
     velocity_max: Option<f64>,
     acceleration_max: Option<f64>,
     angular_velocity_max: Option<f64>,
@@ -169,7 +178,17 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     set(&mut c.wrench_max_age, k.wrench_max_age);
     set(&mut c.max_tick_gap, k.max_tick_gap);
     set(&mut c.object_max_age, k.object_max_age);
-    set(&mut c.joint_speed_fraction, k.joint_speed_fraction);
+    let b = &mut c.plan_bounds;
+    set(&mut b.joint_speed_fraction, k.joint_speed_fraction);
+    set(
+        &mut b.joint_acceleration_fraction,
+        k.joint_acceleration_fraction,
+    );
+    set(&mut b.lateral_speed, k.lateral_speed);
+    set(&mut b.lateral_acceleration, k.lateral_acceleration);
+    set(&mut b.angular_speed, k.angular_speed);
+    set(&mut b.angular_acceleration, k.angular_acceleration);
+    set(&mut c.follow_null_space, k.follow_null_space);
     set(&mut c.hold_speed, k.hold_speed);
     set(&mut c.hold_time, k.hold_time);
     set(&mut c.kmp_lateral, k.kmp_lateral);
@@ -183,6 +202,9 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     set(&mut c.object.restitution, k.restitution);
     let p = &file.planner;
     set(&mut c.planner.dt, p.dt);
+    set(&mut c.planner.weights_vertical.alpha, p.vertical_alpha);
+    set(&mut c.planner.weights_vertical.beta, p.vertical_beta);
+    set(&mut c.planner.weights_vertical.gamma, p.vertical_gamma);
     set(&mut c.planner.velocity_max, p.velocity_max);
     set(&mut c.planner.acceleration_max, p.acceleration_max);
     set(&mut c.planner.angular_velocity_max, p.angular_velocity_max);
@@ -228,11 +250,12 @@ pub fn load(path: &Path, base: CatcherConfig) -> Result<CatcherConfig, ConfigErr
 
 /// The `[robot]` section: what `softcatch run` needs beyond the controller — the start pose,
 /// the tool and the robot's collision thresholds. Every key optional; the defaults are the
-/// built-in fixture's tool and catching pose.
+/// built-in fixture's tool and the connected arm's catching pose (`softcatch pose`,
+/// [`softcatch_fixtures::plant::catch_pose`]).
 ///
 /// ```toml
 /// [robot]
-/// start_q = [1.582, -1.084, -1.604, -2.454, 1.871, 1.181, 1.513]   # rad
+/// start_q = [1.094, 0.973, -1.108, -1.696, -2.176, 1.119, 2.101]   # rad (default: the arm's catching pose)
 /// start_speed = 0.2            # fraction of the joint velocity/acceleration/jerk limits
 /// start_tolerance = 0.01       # rad: largest |q - start_q| accepted before catching
 /// ee_translation = [0.0, 0.0, 0.038]   # flange -> plate top centre, m, flange axes
@@ -252,8 +275,9 @@ pub fn load(path: &Path, base: CatcherConfig) -> Result<CatcherConfig, ConfigErr
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotConfig {
-    /// Joint configuration the arm moves to before catching, rad.
-    pub start_q: [f64; 7],
+    /// Joint configuration the arm moves to before catching, rad; `None`: the connected arm's
+    /// catching pose ([`softcatch_fixtures::plant::catch_pose`]).
+    pub start_q: Option<[f64; 7]>,
     /// Speed of that move as a fraction of the robot's joint velocity, acceleration and jerk
     /// limits, in (0, 0.5].
     pub start_speed: f64,
@@ -323,7 +347,7 @@ impl Default for RobotConfig {
         let mut load_inertia = [0.0; 9];
         load_inertia.copy_from_slice(load.inertia.as_slice());
         Self {
-            start_q: softcatch_fixtures::plant::CATCH_POSE,
+            start_q: None,
             start_speed: 0.2,
             start_tolerance: 0.01,
             ee_in_flange,
@@ -374,7 +398,9 @@ pub fn parse_robot(text: &str, origin: &str) -> Result<RobotConfig, ConfigError>
     })?;
     let r = &file.robot;
     let mut c = RobotConfig::default();
-    set(&mut c.start_q, r.start_q);
+    if r.start_q.is_some() {
+        c.start_q = r.start_q;
+    }
     set(&mut c.start_speed, r.start_speed);
     set(&mut c.start_tolerance, r.start_tolerance);
     set(&mut c.load_mass, r.load_mass);
@@ -425,13 +451,16 @@ impl RobotConfig {
                 Err(format!("robot.{key} must be finite"))
             }
         };
-        finite("start_q", &self.start_q)?;
+        let start_q = self
+            .start_q
+            .unwrap_or(softcatch_fixtures::plant::CATCH_POSE);
+        finite("start_q", &start_q)?;
         finite("ee_translation/ee_rpy", &self.ee_in_flange)?;
         finite("load_com", &self.load_com)?;
         finite("load_inertia", &self.load_inertia)?;
         let limits = softcatch_core::limits::RobotLimits::FR3;
         let panda = softcatch_core::limits::RobotLimits::PANDA;
-        for (j, &q) in self.start_q.iter().enumerate() {
+        for (j, &q) in start_q.iter().enumerate() {
             // The start pose has to be reachable on either arm with a margin.
             let lo = limits.joint.q_min[j].max(panda.joint.q_min[j]);
             let hi = limits.joint.q_max[j].min(panda.joint.q_max[j]);

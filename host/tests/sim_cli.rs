@@ -157,10 +157,14 @@ fn negative_zeros(text: &str) -> Vec<&str> {
 #[test]
 fn the_table_leads_with_the_outcome_and_never_prints_minus_zero() {
     let out = scratch("table");
-    // A nearly dead ball never leaves the plate: both BTIs are zero, which the metrics sum to
-    // −0.
+    // A nearly dead ball on a plate held still never leaves it: both BTIs are zero, which the
+    // metrics sum to −0.
     let o = softcatch(&[
         "sim",
+        "--method",
+        "fp-ic",
+        "--height",
+        "0.17",
         "--restitution",
         "0.05",
         "--no-plots",
@@ -171,7 +175,7 @@ fn the_table_leads_with_the_outcome_and_never_prints_minus_zero() {
     let text = String::from_utf8_lossy(&o.stdout);
     println!("{text}");
     let lines: Vec<&str> = text.lines().collect();
-    assert!(lines[0].starts_with("softcatch sim — vm-vic"), "{text}");
+    assert!(lines[0].starts_with("softcatch sim — fp-ic"), "{text}");
     let first = lines[1];
     assert!(
         first.starts_with("  outcome ") && first.contains("caught and held (Hold at "),

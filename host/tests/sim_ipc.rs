@@ -122,7 +122,7 @@ fn the_table_is_sims_table_with_the_data_path_added() {
 
 #[test]
 fn a_silent_sensor_bridge_makes_the_controller_hold() {
-    let run = sim(&["--ipc", "--stop-wrench-after", "0.5"]);
+    let run = sim(&["--ipc", "--stop-wrench-after", "1.5"]);
     println!("{run}");
     assert_eq!(run["final_phase"], "Fault");
     let fault = run["fault"].as_str().unwrap();
@@ -130,7 +130,7 @@ fn a_silent_sensor_bridge_makes_the_controller_hold() {
     assert_eq!(run["outcome"], "controller_fault");
     let words = run["outcome_text"].as_str().unwrap();
     assert!(
-        words.starts_with("controller fault at 0.5") && words.contains("stale wrench"),
+        words.starts_with("controller fault at 1.5") && words.contains("stale wrench"),
         "{words}"
     );
     assert_eq!(

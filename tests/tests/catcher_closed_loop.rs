@@ -191,22 +191,29 @@ fn fp_ic_catches_the_27_cm_drop() {
     assert_eq!(r.phase, Phase::Hold, "{r:?}");
 }
 
-/// The velocity-matching methods on this fixture: at its catch pose, moving the plate down at
-/// 1 m/s needs 2.84 rad/s on joint 3 (limit 2.175), so the catcher scales the plan down to its
-/// joint-speed bound and matches only part of the ball's 2.3 m/s. The match must still reduce
-/// the impact speed below FP-IC's, and the catch must complete: Hold reached, the ball on the
-/// plate 2 s after release, no safety stop.
+/// The velocity-matching methods on this fixture: each plan's bounds come from the joint limits
+/// at the arm's configuration, so the plan is one the arm can follow — the joint-speed safety
+/// net never scales it, the plate meets the ball well below FP-IC's closing speed, and the
+/// closing speed the last plan forecast is the one measured. The catch must complete: Hold
+/// reached, the ball on the plate 2 s after release, no safety stop.
 fn check_velocity_matching(method: Method) {
     let fp = run_catch(Method::FpIc, 2000);
     let r = run_catch(method, 2000);
     report(method, &r);
     let v = r.relative_velocity_at_impact.unwrap();
     let v_fp = fp.relative_velocity_at_impact.unwrap();
-    assert!(v < v_fp - 0.1, "no velocity matching: {v} vs FP-IC {v_fp}");
-    assert!(r.pre_catch_twist_scale < 1.0, "{r:?}");
-    // The plan is tracked by the 750 N/m impedance: the arm lags its target while the plan
-    // accelerates (14.9 mm at most on this fixture). The bound leaves margin for the lag,
-    // not for a wrong plan: an untracked plan drifts by the full ≈ 10 cm the plate travels.
+    assert!(
+        v < v_fp - 0.5,
+        "too little velocity matching: {v} vs FP-IC {v_fp}"
+    );
+    let planned = r.predicted_relative_velocity.unwrap().abs();
+    assert!(
+        (planned - v).abs() < 0.1,
+        "planned {planned} m/s, measured {v} m/s"
+    );
+    assert_eq!(r.pre_catch_twist_scale, 1.0, "the plan was scaled: {r:?}");
+    // The plan is tracked by the 750 N/m impedance with its acceleration fed forward (8.3 mm
+    // at most here); an untracked plan drifts by the ≈ 8 cm the plate travels before contact.
     assert!(r.pre_catch_tracking_error < 0.03, "{r:?}");
     assert!(r.ball_on_plate, "{r:?}");
     assert_eq!(r.phase, Phase::Hold, "{r:?}");

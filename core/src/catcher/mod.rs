@@ -57,8 +57,9 @@
 
 use core::fmt;
 
-use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
+use crate::capacity::PlanBoundsConfig;
 use crate::contact::{ContactConfig, ContactDetector};
 use crate::control::{
     CartesianImpedance, ControlError, ControlFault, ControlStatus, ControllerConfig, DampingDesign,
@@ -83,6 +84,16 @@ pub use log::{LogRecord, log_flags};
 /// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each).
 pub const PLANNER_CAPACITY: usize = 128;
 
+/// The catcher's weights of the vertical axis: α = 0.15 as the paper, β = γ = 2 instead of 1.
+/// With bounds from the arm the paper's α/β makes the plan descend early and meet the object
+/// low and fast (`docs/decisions.md`); a height reward twice as strong brings the planned
+/// closing speed within a few percent of the best the bounds allow over 17–45 cm drops.
+pub const VERTICAL_WEIGHTS: crate::qp::Weights = crate::qp::Weights {
+    alpha: 0.15,
+    beta: 2.0,
+    gamma: 2.0,
+};
+
 /// The default [`PlannerConfig::work_budget`] of the catcher's planner (module docs).
 pub const PLANNER_WORK_BUDGET: u32 = 30;
 
@@ -106,8 +117,11 @@ pub enum Method {
 pub struct CatcherConfig {
     /// The catching strategy. Default [`Method::VmVic`].
     pub method: Method,
-    /// The velocity-matching planner. Default: [`PlannerConfig::default`] with `dt` = 4 ms
-    /// and `work_budget` = [`PLANNER_WORK_BUDGET`] (module docs).
+    /// The velocity-matching planner. Its velocity and acceleration bounds are caps on the
+    /// bounds each plan takes from the arm ([`CatcherConfig::plan_bounds`]). Default:
+    /// [`PlannerConfig::default`] with `dt` = 4 ms, `work_budget` = [`PLANNER_WORK_BUDGET`]
+    /// (module docs) and the caps at the Panda's Cartesian limits (1.7 m/s, 13 m/s², 2.5 rad/s,
+    /// 25 rad/s²) instead of the paper's planning constants.
     pub planner: PlannerConfig,
     /// The impedance controller. Default: [`ControllerConfig::default`] (1 ms period) with
     /// [`DampingDesign::DoubleDiagonalisation`] instead of the paper's element-wise damping,
@@ -137,12 +151,16 @@ pub struct CatcherConfig {
     /// Largest age of the object information during PreCatch, s. Default 20 ms (a camera at
     /// 100 Hz or faster, one or two frames of delay).
     pub object_max_age: f64,
-    /// Fraction of each joint's velocity limit the desired twist may need (by the minimum-norm
-    /// joint velocity J⁺ẋ_d); a faster twist is scaled down, direction kept. Default 0.5: the
-    /// impedance law lags its target and overshoots the desired speed, and unscaled, both the
-    /// plan and the learned KMP trip the robot's joint-velocity reflex at the catch pose
-    /// (`docs/decisions.md`).
-    pub joint_speed_fraction: f64,
+    /// How the joint limits bound the plan and every desired twist: each plan's velocity and
+    /// acceleration bounds come from the joint limits at the current configuration
+    /// ([`crate::capacity::plan_bounds`]), and a desired twist whose joint rates (resolved with
+    /// the smallest peak ratio) would exceed `joint_speed_fraction` of the velocity limits is
+    /// scaled down, direction kept. Default [`PlanBoundsConfig::default`].
+    pub plan_bounds: PlanBoundsConfig,
+    /// Whether the null space follows the joint rates of the desired twist with the smallest
+    /// peak ratio to the limits (and the posture they integrate to) instead of holding the
+    /// initial posture. Default `true`: the joint-speed bounds assume that distribution.
+    pub follow_null_space: bool,
     /// The EE counts as slow below this speed, m/s. Default 0.02.
     pub hold_speed: f64,
     /// How long the EE must stay slow in PostCatch before Hold, s. Default 0.2.
@@ -170,11 +188,17 @@ pub struct CatcherConfig {
 
 impl Default for CatcherConfig {
     fn default() -> Self {
+        let cartesian = crate::limits::RobotLimits::PANDA.cartesian;
         Self {
             method: Method::default(),
             planner: PlannerConfig {
                 dt: 4e-3,
                 work_budget: PLANNER_WORK_BUDGET,
+                weights_vertical: VERTICAL_WEIGHTS,
+                velocity_max: cartesian.translational_velocity,
+                acceleration_max: cartesian.translational_acceleration,
+                angular_velocity_max: cartesian.rotational_velocity,
+                angular_acceleration_max: cartesian.rotational_acceleration,
                 ..PlannerConfig::default()
             },
             controller: ControllerConfig {
@@ -188,7 +212,8 @@ impl Default for CatcherConfig {
             wrench_max_age: 5e-3,
             max_tick_gap: 20e-3,
             object_max_age: 20e-3,
-            joint_speed_fraction: 0.5,
+            plan_bounds: PlanBoundsConfig::default(),
+            follow_null_space: true,
             hold_speed: 0.02,
             hold_time: 0.2,
             kmp_lateral: false,
@@ -214,12 +239,7 @@ impl CatcherConfig {
         positive("catcher.wrench_max_age", self.wrench_max_age)?;
         positive("catcher.object_max_age", self.object_max_age)?;
         positive("catcher.max_tick_gap", self.max_tick_gap)?;
-        crate::error::in_range(
-            "catcher.joint_speed_fraction",
-            self.joint_speed_fraction,
-            1e-3,
-            1.0,
-        )?;
+        self.plan_bounds.validate()?;
         positive("catcher.hold_speed", self.hold_speed)?;
         positive("catcher.hold_time", self.hold_time)?;
         positive(
@@ -460,6 +480,14 @@ pub struct Catcher {
     posture: Vector7,
     desired: Pose,
     velocity: [f64; 6],
+    /// The desired acceleration fed forward, [linear; angular].
+    acceleration: [f64; 6],
+    /// The desired velocity ramps from `ramp.0` to `ramp.1` over one planner step from
+    /// `ramp_start` (s).
+    ramp: ([f64; 6], [f64; 6]),
+    ramp_start: f64,
+    /// Joint rates of the desired twist (the null space's velocity reference), rad/s.
+    joint_velocity: Vector7,
     contact: Option<Contact>,
     twist_scale: f64,
     slow_since: Option<f64>,
@@ -505,6 +533,10 @@ impl Catcher {
             posture: Vector7::zeros(),
             desired: Pose::default(),
             velocity: [0.0; 6],
+            acceleration: [0.0; 6],
+            ramp: ([0.0; 6], [0.0; 6]),
+            ramp_start: 0.0,
+            joint_velocity: Vector7::zeros(),
             contact: None,
             twist_scale: 1.0,
             slow_since: None,
@@ -619,6 +651,8 @@ impl Catcher {
         self.hold_set = self.started;
         self.desired = self.last_valid_pose;
         self.velocity = [0.0; 6];
+        self.acceleration = [0.0; 6];
+        self.joint_velocity = Vector7::zeros();
         self.stiffness = Matrix3::identity() * self.config.fault_stiffness;
     }
 
@@ -663,12 +697,31 @@ impl Catcher {
         if (self.phase == Phase::Idle || self.phase == Phase::PreCatch) && estimate.in_contact {
             self.enter_post_catch(s);
         }
+        self.acceleration = [0.0; 6];
         match self.phase {
             Phase::Idle | Phase::Fault => {}
             Phase::PreCatch => self.pre_catch(s, dt),
             Phase::PostCatch => self.post_catch(s, dt),
             Phase::Hold => {}
         }
+        self.follow_in_null_space(s, dt);
+    }
+
+    /// The null space's references: the joint rates of the desired twist with the smallest
+    /// peak ratio to the limits ([`crate::capacity::resolve`]), and the posture they integrate
+    /// to, so the self-motion follows the distribution the joint-speed bounds assume instead of
+    /// whatever the dynamics give.
+    fn follow_in_null_space(&mut self, s: &RobotState, dt: f64) {
+        if !self.config.follow_null_space {
+            return;
+        }
+        let twist = Vector6::from_row_slice(&self.velocity);
+        let limits = &self.config.controller.limits.joint.dq_max;
+        self.joint_velocity = match crate::capacity::resolve(&s.jacobian, &twist, limits) {
+            Some(r) => r.joint_rates,
+            None => Vector7::zeros(),
+        };
+        self.posture += self.joint_velocity * dt;
     }
 
     /// First valid tick: the initial pose, posture and the detector's tare.
@@ -693,14 +746,19 @@ impl Catcher {
             },
             Phase::Fault => Matrix3::identity() * self.config.fault_stiffness,
         };
-        let v = &self.velocity;
+        let (v, a) = (&self.velocity, &self.acceleration);
         let target = Target {
             pose: self.desired,
             twist: Twist {
                 linear: Vector3::new(v[0], v[1], v[2]),
                 angular: Vector3::new(v[3], v[4], v[5]),
             },
+            acceleration: Twist {
+                linear: Vector3::new(a[0], a[1], a[2]),
+                angular: Vector3::new(a[3], a[4], a[5]),
+            },
             posture: self.posture,
+            joint_velocity: self.joint_velocity,
         };
         let mut gains = Gains::new(k);
         if self.phase != Phase::Fault {

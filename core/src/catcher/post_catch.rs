@@ -3,13 +3,11 @@
 
 use nalgebra::Vector3;
 
+use crate::capacity::{JointBounds, capacity};
 use crate::learn::{HumanVariableStiffness, kmp};
 use crate::types::{Pose, RobotState};
 
 use super::{Catcher, Contact, Method, Phase};
-
-/// Step of the finite difference that gives the KMP's acceleration, s.
-const KMP_ACCELERATION_STEP: f64 = 2e-3;
 
 impl Catcher {
     /// The contact trigger: record the contact state, adapt the KMP at the measured contact
@@ -24,7 +22,13 @@ impl Catcher {
             time: s.time,
             position,
         });
-        self.velocity = [0.0; 6];
+        // The desired velocity starts where the plate is: the time scaling keeps it continuous.
+        let v = s.ee_twist().linear;
+        self.velocity = if self.config.kmp_lateral {
+            [v.x, v.y, v.z, 0.0, 0.0, 0.0]
+        } else {
+            [0.0, 0.0, v.z, 0.0, 0.0, 0.0]
+        };
         self.slow_since = None;
         if let Some((kmp, _)) = &mut self.model {
             let point = kmp::CatchingPoint {
@@ -50,22 +54,15 @@ impl Catcher {
         if method != Method::FpIc
             && let Some((kmp, hvs)) = &self.model
         {
-            if let (Ok(k), Ok(ahead)) = (
-                kmp.evaluate(self.kmp_phase),
-                kmp.evaluate(self.kmp_phase + KMP_ACCELERATION_STEP),
-            ) {
-                let (mut position, mut velocity, mut ahead_velocity) =
-                    (k.position, k.velocity, ahead.velocity);
+            if let Ok(k) = kmp.evaluate(self.kmp_phase) {
+                let (mut position, mut velocity) = (k.position, k.velocity);
                 if !self.config.kmp_lateral {
                     position.x = contact.position.x;
                     position.y = contact.position.y;
                     velocity.x = 0.0;
                     velocity.y = 0.0;
-                    ahead_velocity.x = 0.0;
-                    ahead_velocity.y = 0.0;
                 }
-                let acceleration = (ahead_velocity - velocity) / KMP_ACCELERATION_STEP;
-                let rate = self.post_catch_rate(s, &velocity, &acceleration, dt);
+                let rate = self.post_catch_rate(s, &velocity, dt);
                 self.kmp_rate = rate;
                 self.kmp_phase += rate * dt;
                 self.desired.position = position;
@@ -96,28 +93,47 @@ impl Catcher {
         }
     }
 
-    /// The post-catch time-scaling rate for the KMP velocity `v` and acceleration `a` at the
-    /// current phase (catcher module docs): joint-speed bound, recovery slew, keep-on-plate bound.
-    fn post_catch_rate(&self, s: &RobotState, v: &Vector3<f64>, a: &Vector3<f64>, dt: f64) -> f64 {
+    /// The post-catch time-scaling rate for the KMP velocity `v` at the current phase (catcher
+    /// module docs): the desired vertical velocity r·v_z moves from the last one by at most
+    /// [`CatcherConfig::max_downward_acceleration`]·dt downwards (the object rests on the plate
+    /// by gravity alone) and by at most the arm's vertical acceleration capacity·dt upwards
+    /// (braking harder than the joints can follow only excites the arm), within the joint-speed
+    /// bound and the recovery slew.
+    ///
+    /// [`CatcherConfig::max_downward_acceleration`]: super::CatcherConfig::max_downward_acceleration
+    fn post_catch_rate(&self, s: &RobotState, v: &Vector3<f64>, dt: f64) -> f64 {
         /// The phase always advances (a rate of zero would stop the catch for good).
         const MIN_RATE: f64 = 0.05;
         let twist = [v.x, v.y, v.z, 0.0, 0.0, 0.0];
         let speed_bound = self.joint_speed_scale(s, &twist);
-        let r = self.kmp_rate;
-        let mut next = (r + self.config.rate_recovery * dt).min(1.0);
-        if dt > 0.0 {
-            // Desired vertical acceleration under the scaling: ṙ·v_z + r²·a_z ≥ −a_max.
-            let a_max = self.config.max_downward_acceleration;
-            let slack = a_max + r * r * a.z;
-            if v.z < -1e-6 {
-                next = next.min(r + dt * slack / -v.z);
-            } else if v.z > 1e-6 && slack > 0.0 {
-                next = next.max(r - dt * slack / v.z);
-            }
-            if a.z < 0.0 {
-                next = next.min(libm::sqrt(a_max / -a.z));
-            }
+        let mut next = (self.kmp_rate + self.config.rate_recovery * dt).min(1.0);
+        let (mut lower, mut upper) = (MIN_RATE, next.min(speed_bound));
+        if dt > 0.0 && libm::fabs(v.z) > 1e-6 {
+            let down = self.config.max_downward_acceleration * dt;
+            let up = self.vertical_acceleration_capacity(s) * dt;
+            // r·v_z within [previous − down, previous + up].
+            let (a, b) = (
+                (self.velocity[2] - down) / v.z,
+                (self.velocity[2] + up) / v.z,
+            );
+            let (lo, hi) = if v.z > 0.0 { (a, b) } else { (b, a) };
+            upper = upper.min(hi);
+            lower = lower.max(lo);
         }
-        next.min(speed_bound).clamp(MIN_RATE, 1.0)
+        // Keeping the object on the plate and the joint speeds come before the braking bound.
+        next = next.min(upper).max(lower.min(upper));
+        next.clamp(MIN_RATE, 1.0)
+    }
+
+    /// The largest upward plate acceleration within the joint acceleration limits at the
+    /// measured configuration (plan bounds' fraction), m/s²; the downward bound if singular.
+    fn vertical_acceleration_capacity(&self, s: &RobotState) -> f64 {
+        let up = nalgebra::Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let bounds = JointBounds::symmetric(
+            &self.config.controller.limits.joint.ddq_max,
+            self.config.plan_bounds.joint_acceleration_fraction,
+        );
+        capacity(&s.jacobian, &up, &bounds)
+            .map_or(self.config.max_downward_acceleration, |c| c.rate)
     }
 }

@@ -1,16 +1,19 @@
-//! PreCatch: the velocity-matching plan, the desired pose integrated from it, and the
-//! joint-speed bound before contact.
+//! PreCatch: the velocity-matching plan with bounds from the arm, the desired motion ramped
+//! between plans, and the joint-speed bound before contact.
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::plan::PlanStatus;
-use crate::types::{RobotState, Twist, Vector7};
+use crate::capacity::{PlanBoundsConfig, reserved_bounds, vertical_bounds};
+use crate::limits::RobotLimits;
+use crate::plan::{AXES, AxisBoundsHook, PlanStatus};
+use crate::types::{JOINTS, Matrix6x7, RobotState, Twist, Vector7};
 
 use super::{Catcher, Method, Phase};
 
 impl Catcher {
     /// One PreCatch tick: re-plan every `replan_period` ticks (for `FpIc`, only the impact
-    /// forecast), bound the joint speed, and integrate the desired pose over `dt` (s).
+    /// forecast), ramp the desired velocity towards the plan's, bound the joint speed, and
+    /// integrate the desired pose over `dt` (s).
     pub(super) fn pre_catch(&mut self, s: &RobotState, dt: f64) {
         if self.config.method == Method::FpIc {
             self.desired = self.initial;
@@ -21,42 +24,150 @@ impl Catcher {
             self.ticks_since_plan = self.ticks_since_plan.saturating_add(1);
             return;
         }
+        let step = self.config.planner.dt;
         if self.ticks_since_plan >= self.replan_period {
             self.ticks_since_plan = 0;
             if let Some(o) = self.last_object {
+                let hook = self.arm_bounds(s);
                 // Planned from the desired state: the impedance law lags the plan (docs/decisions.md).
                 let v = &self.velocity;
                 let commanded = Twist {
                     linear: Vector3::new(v[0], v[1], v[2]),
                     angular: Vector3::new(v[3], v[4], v[5]),
                 };
-                let plan =
-                    self.planner
-                        .plan(s.time, &self.desired, &commanded, &o.ballistic, o.time);
-                self.velocity = match plan.status {
+                let (pose, ball) = (self.desired, o.ballistic);
+                let plan = *match hook {
+                    Some(mut h) => self
+                        .planner
+                        .plan_with(s.time, &pose, &commanded, &ball, o.time, &mut h),
+                    None => self.planner.plan(s.time, &pose, &commanded, &ball, o.time),
+                };
+                let next = match plan.status {
                     PlanStatus::Planned | PlanStatus::Degraded => plan.velocity,
-                    _ => [0.0; 6],
+                    // Nothing left to plan (the object is gone, or an input is bad): brake to
+                    // rest within the acceleration bounds, never in one step.
+                    _ => self.braking_step(),
                 };
                 let relative = plan.catching_point.map(|c| c.object_velocity - c.velocity);
                 self.impact = relative.and_then(|v| self.forecast(s, &v));
+                self.ramp = (self.velocity, next);
+                self.ramp_start = s.time;
             }
         }
-        self.limit_joint_speed(s);
+        // The plan's velocities hold for one planner step each; the desired velocity moves
+        // linearly from one to the next over the step, reaching it on the step's last tick
+        // (each tick's command holds for one control period), and that slope is the
+        // acceleration fed forward.
+        let period = self.config.controller.period;
+        let elapsed = s.time - self.ramp_start + period;
+        let progress = (elapsed / step).clamp(0.0, 1.0);
+        let moving = elapsed <= step + 1e-9;
+        let previous = self.velocity;
+        for k in 0..6 {
+            let (from, to) = (self.ramp.0[k], self.ramp.1[k]);
+            self.velocity[k] = from + (to - from) * progress;
+            self.acceleration[k] = if moving { (to - from) / step } else { 0.0 };
+        }
+        let scale = self.limit_joint_speed(s);
+        for a in &mut self.acceleration {
+            *a *= scale;
+        }
         self.ticks_since_plan = self.ticks_since_plan.saturating_add(1);
-        let v = Vector3::new(self.velocity[0], self.velocity[1], self.velocity[2]);
-        let w = Vector3::new(self.velocity[3], self.velocity[4], self.velocity[5]);
-        self.desired.position += v * dt;
+        // Trapezoidal integration of the ramp.
+        let v = |k: usize| 0.5 * (previous[k] + self.velocity[k]);
+        let lin = Vector3::new(v(0), v(1), v(2));
+        let ang = Vector3::new(v(3), v(4), v(5));
+        self.desired.position += lin * dt;
         self.desired.orientation =
-            UnitQuaternion::from_scaled_axis(w * dt) * self.desired.orientation;
+            UnitQuaternion::from_scaled_axis(ang * dt) * self.desired.orientation;
     }
 
-    /// Scales the desired twist down to the joint-speed bound ([`Self::joint_speed_scale`]).
-    /// Before contact the bound keeps the forecast impact's joint-velocity jump free
+    /// Sets the planner's bounds of the axes other than z from the joint limits at the measured
+    /// configuration ([`reserved_bounds`]) and returns the hook that bounds z from what their
+    /// plans leave; `None` at a singular configuration, which keeps the last bounds.
+    fn arm_bounds(&mut self, s: &RobotState) -> Option<ArmBounds> {
+        let limits = self.config.controller.limits;
+        let cfg = self.config.plan_bounds;
+        let (b, columns) = reserved_bounds(
+            &s.jacobian,
+            &limits.joint.dq_max,
+            &limits.joint.ddq_max,
+            &cfg,
+        )?;
+        let caps = self.rate_caps();
+        for k in [0, 1, 3, 4, 5] {
+            let (v, a) = self.feasible(k, b.velocity[k], b.acceleration[k], &caps);
+            // Positive and finite by construction; a refusal keeps the last bounds.
+            let _ = self.planner.set_rate_limits(k, v, a);
+        }
+        let v_now = self.velocity[2];
+        Some(ArmBounds {
+            jacobian: s.jacobian,
+            columns,
+            limits,
+            config: cfg,
+            jump: self
+                .impact
+                .map_or(Vector7::zeros(), |i| i.joint_velocity_change),
+            caps: caps[2],
+            v_now,
+            dt: self.config.planner.dt,
+        })
+    }
+
+    /// The velocity one planner step of braking at each axis's acceleration bound leaves.
+    fn braking_step(&self) -> [f64; 6] {
+        let dt = self.config.planner.dt;
+        let mut next = self.velocity;
+        for (k, v) in next.iter_mut().enumerate() {
+            let a = self
+                .planner
+                .solver(k)
+                .map_or(0.0, |s| s.config().limits.acceleration_max);
+            *v -= v.clamp(-a * dt, a * dt);
+        }
+        next
+    }
+
+    /// Per axis, the velocity and acceleration caps: the planner's configured bounds and the
+    /// robot's Cartesian limits at the speed fraction.
+    fn rate_caps(&self) -> [(f64, f64); 6] {
+        let (c, p) = (
+            &self.config.controller.limits.cartesian,
+            &self.config.planner,
+        );
+        let f = self.config.plan_bounds.joint_speed_fraction;
+        let lin = (
+            p.velocity_max.min(f * c.translational_velocity),
+            p.acceleration_max.min(c.translational_acceleration),
+        );
+        let ang = (
+            p.angular_velocity_max.min(f * c.rotational_velocity),
+            p.angular_acceleration_max.min(c.rotational_acceleration),
+        );
+        [lin, lin, lin, ang, ang, ang]
+    }
+
+    /// Bounds `(v, a)` for axis `k` within `caps`, the velocity bound kept at least the speed
+    /// the plate can brake to within one planner step, so the plan stays feasible from the
+    /// velocity last commanded.
+    fn feasible(&self, k: usize, v: f64, a: f64, caps: &[(f64, f64); 6]) -> (f64, f64) {
+        let a = a.min(caps[k].1);
+        let v = v
+            .min(caps[k].0)
+            .max(libm::fabs(self.velocity[k]) - a * self.config.planner.dt + 1e-9);
+        (v, a)
+    }
+
+    /// Scales the desired twist (and so the acceleration fed forward) down to the joint-speed
+    /// bound ([`Self::joint_speed_scale_with`]) and returns the factor. Before contact the
+    /// bound keeps the forecast impact's joint-velocity jump free
     /// ([`ImpactForecast::joint_velocity_change`]): the plate must still be within the joint
-    /// limits after the impact has pushed it.
+    /// limits after the impact has pushed it. With the plan bounded by the arm this is a
+    /// safety net that rarely acts.
     ///
     /// [`ImpactForecast::joint_velocity_change`]: super::ImpactForecast::joint_velocity_change
-    fn limit_joint_speed(&mut self, s: &RobotState) {
+    fn limit_joint_speed(&mut self, s: &RobotState) -> f64 {
         let jump = match (self.phase, self.impact) {
             (Phase::PreCatch, Some(i)) => i.joint_velocity_change,
             _ => Vector7::zeros(),
@@ -68,5 +179,75 @@ impl Catcher {
             }
             self.twist_scale = self.twist_scale.min(scale);
         }
+        scale
+    }
+}
+
+/// The vertical axis's bounds from the arm, computed when the planner reaches z: the joint
+/// rates the other axes' plans take (their largest over the horizon, each axis resolved by
+/// J⁺) and the impact's jump come off the joint limits, and z gets the rest
+/// ([`vertical_bounds`]).
+#[derive(Debug, Clone, Copy)]
+struct ArmBounds {
+    jacobian: Matrix6x7,
+    /// J⁺ columns of the six axes.
+    columns: [Vector7; 6],
+    limits: RobotLimits,
+    config: PlanBoundsConfig,
+    jump: Vector7,
+    /// z's velocity and acceleration caps.
+    caps: (f64, f64),
+    /// z's velocity last commanded.
+    v_now: f64,
+    /// Planner step, s.
+    dt: f64,
+}
+
+impl AxisBoundsHook for ArmBounds {
+    fn bounds(
+        &mut self,
+        axis: usize,
+        solved: &[&[f64]; AXES],
+        initial: &[f64; AXES],
+    ) -> Option<(f64, f64)> {
+        if axis != 2 {
+            return None;
+        }
+        let (mut used_v, mut used_a) = (Vector7::zeros(), Vector7::zeros());
+        let steps = solved.iter().map(|s| s.len()).max().unwrap_or(0);
+        for k in 0..steps {
+            let (mut qd, mut qdd) = (Vector7::zeros(), Vector7::zeros());
+            for a in [0, 1, 3, 4, 5] {
+                let plan = solved[a];
+                let (Some(&v), previous) = (plan.get(k), k.checked_sub(1)) else {
+                    continue;
+                };
+                let before = previous
+                    .and_then(|p| plan.get(p))
+                    .copied()
+                    .unwrap_or(initial[a]);
+                qd += self.columns[a] * v;
+                qdd += self.columns[a] * ((v - before) / self.dt);
+            }
+            for i in 0..JOINTS {
+                used_v[i] = used_v[i].max(libm::fabs(qd[i]));
+                used_a[i] = used_a[i].max(libm::fabs(qdd[i]));
+            }
+        }
+        let j = &self.limits.joint;
+        let (v, a, _) = vertical_bounds(
+            &self.jacobian,
+            &j.dq_max,
+            &j.ddq_max,
+            &self.config,
+            &used_v,
+            &used_a,
+            &self.jump,
+        )?;
+        let a = a.min(self.caps.1);
+        let v = v
+            .min(self.caps.0)
+            .max(libm::fabs(self.v_now) - a * self.dt + 1e-9);
+        Some((v, a))
     }
 }
