@@ -63,6 +63,13 @@ pub struct PostureSpec {
     pub plate_clearance: f64,
     /// Largest gravity torque as a fraction of τ_max on any joint.
     pub gravity_ratio_max: f64,
+    /// The highest drop the posture must survive held still: its impact's joint torques stay
+    /// below the collision thresholds, m.
+    pub max_drop: f64,
+    /// Largest [`Posture::collision_ratio`]. The forecast assumes the catcher's deliberately
+    /// short impact pulse (5 ms); on the fixture's stiff ball (≈ 8 ms contacts) a held-still
+    /// 45 cm catch passed at a forecast of 1.23 and tripped joint 3's threshold at 1.59.
+    pub collision_ratio_max: f64,
     /// The reference drop of the score: release height of the object's lowest point above the
     /// plate, m.
     pub drop_height: f64,
@@ -88,8 +95,10 @@ impl PostureSpec {
             travel: 0.25,
             base_clearance: 0.05,
             plate_clearance: 0.05,
-            gravity_ratio_max: 0.6,
+            gravity_ratio_max: 0.5,
             drop_height: 0.27,
+            max_drop: 0.45,
+            collision_ratio_max: 1.3,
             object: catcher.object,
             plan: PlanBoundsConfig::default(),
             impact_duration: catcher.impact_duration,
@@ -108,6 +117,8 @@ impl PostureSpec {
         positive("plate-height", self.plate_height)?;
         positive("drop", self.drop_height)?;
         positive("travel", self.travel)?;
+        positive("max-drop", self.max_drop)?;
+        positive("collision-ratio", self.collision_ratio_max)?;
         let [x0, x1, y0, y1] = self.region;
         if !(self.region.iter().all(|v| v.is_finite()) && x0 < x1 && y0 < y1) {
             return Err(format!(
@@ -144,6 +155,9 @@ pub enum Rejection {
     Gravity(usize, f64),
     /// The plate cannot move straight down far enough (m reached).
     Travel(f64),
+    /// Held still, the `max_drop` impact's forecast joint torque would exceed the robot's
+    /// collision threshold (joint, ratio).
+    Collision(usize, f64),
     /// A singular configuration.
     Singular,
 }
@@ -181,6 +195,12 @@ pub struct Posture {
     pub impact_torque: (f64, usize),
     /// Largest joint-velocity jump of the impact over the joint's velocity limit, and its joint.
     pub impact_speed_jump: (f64, usize),
+    /// The largest peak joint torque of a `max_drop` impact on the plate at rest (the fixed-pose
+    /// catch) over the robot's catching collision thresholds, and its joint.
+    pub collision_ratio: (f64, usize),
+    /// Angular velocity the impact gives the plate, |Δω| (rad/s): the tilt that rolls the
+    /// object off a flat plate.
+    pub impact_tilt_rate: f64,
     /// Largest gravity torque over τ_max and its joint.
     pub gravity: (f64, usize),
     /// Smallest distance of a joint from its limits, fraction of range, and the joint.
@@ -351,6 +371,12 @@ pub fn evaluate(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, 
     if posture.travel < spec.travel {
         return Err(Rejection::Travel(posture.travel));
     }
+    if posture.collision_ratio.0 > spec.collision_ratio_max {
+        return Err(Rejection::Collision(
+            posture.collision_ratio.1,
+            posture.collision_ratio.0,
+        ));
+    }
     Ok(posture)
 }
 
@@ -378,6 +404,12 @@ pub fn violations(arm: &Arm7, spec: &PostureSpec, posture: &Posture) -> Vec<Reje
     }
     if posture.travel < spec.travel {
         out.push(Rejection::Travel(posture.travel));
+    }
+    if posture.collision_ratio.0 > spec.collision_ratio_max {
+        out.push(Rejection::Collision(
+            posture.collision_ratio.1,
+            posture.collision_ratio.0,
+        ));
     }
     out
 }
@@ -420,9 +452,10 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
         let impact = predict_impact(&spec.object, &j, &mass, &dq, &contact, &ball_velocity)
             .map_err(|_| Rejection::Singular)?;
         jump = impact.joint_velocity_change;
-        figures = Some((v, a, closing, displacement, plate_speed, impact));
+        figures = Some((v, a, closing, displacement, plate_speed, impact, dq));
     }
-    let (v, a, closing, displacement, plate_speed, impact) = figures.ok_or(Rejection::Singular)?;
+    let (v, a, closing, displacement, plate_speed, impact, dq) =
+        figures.ok_or(Rejection::Singular)?;
     let reflected_mass = impact
         .mobility
         .reflected_mass()
@@ -446,11 +479,30 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
         impulse: impact.impulse,
         impact_torque: worst_ratio(&peak, &l.tau_max),
         impact_speed_jump: worst_ratio(&impact.joint_velocity_change, &l.dq_max),
+        collision_ratio: at_rest_collision_ratio(spec, &j, &mass, &contact)?,
+        impact_tilt_rate: (impact.ee_twist.angular - (j * dq).fixed_rows::<3>(3)).norm(),
         gravity,
         joint_margin: margin,
         travel,
         elbow_height: kin.origin[3].z,
     })
+}
+
+/// [`Posture::collision_ratio`]: a `spec.max_drop` fall onto the plate held still.
+fn at_rest_collision_ratio(
+    spec: &PostureSpec,
+    j: &Matrix6x7,
+    mass: &softcatch_core::Matrix7,
+    contact: &ContactNormal,
+) -> Result<(f64, usize), Rejection> {
+    let ball = Vector3::new(0.0, 0.0, -(2.0 * G * spec.max_drop).sqrt());
+    let impact = predict_impact(&spec.object, j, mass, &Vector7::zeros(), contact, &ball)
+        .map_err(|_| Rejection::Singular)?;
+    let peak = impact
+        .peak_joint_torques(spec.impact_duration, PulseShape::HalfSine)
+        .map_err(|_| Rejection::Singular)?;
+    let thresholds = softcatch_fixtures::safety::CollisionThresholds::catching().joint_torque;
+    Ok(worst_ratio(&peak, &thresholds))
 }
 
 impl PostureSpec {
@@ -494,7 +546,7 @@ fn geometry(kin: &Kinematics, spec: &PostureSpec) -> Result<(), Rejection> {
             return Err(Rejection::BelowBase(i));
         }
     }
-    if kin.origin[3].z > p.z - spec.plate_clearance {
+    if kin.origin[3].z > p.z {
         return Err(Rejection::ElbowAbovePlate);
     }
     // Joint 7's frame is under the plate by construction (the flange points up).
@@ -649,6 +701,15 @@ pub struct PoseArgs {
     /// Room the plate must have to move down from the posture, m.
     #[arg(long, default_value_t = 0.25)]
     pub travel: f64,
+    /// Largest gravity torque of the posture as a fraction of τ_max on any joint.
+    #[arg(long, default_value_t = 0.5)]
+    pub gravity_ratio: f64,
+    /// Highest drop the posture must survive held still (the fixed-pose catch), m.
+    #[arg(long, default_value_t = 0.45)]
+    pub max_drop: f64,
+    /// Largest forecast joint torque of that held-still impact over the collision thresholds.
+    #[arg(long, default_value_t = 1.3)]
+    pub collision_ratio: f64,
     /// Release height of the reference drop above the plate, m.
     #[arg(long, default_value_t = 0.27)]
     pub drop: f64,
@@ -658,6 +719,10 @@ pub struct PoseArgs {
     /// Seed of the search.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Score this configuration (7 comma-separated joint positions, rad) instead of the
+    /// current default, beside the posture found.
+    #[arg(long, allow_hyphen_values = true)]
+    pub q: Option<String>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -686,6 +751,9 @@ pub fn run(args: &PoseArgs) -> Result<(), String> {
         joint_margin: args.margin,
         travel: args.travel,
         drop_height: args.drop,
+        max_drop: args.max_drop,
+        gravity_ratio_max: args.gravity_ratio,
+        collision_ratio_max: args.collision_ratio,
         ..PostureSpec::new(robot)
     };
     spec.validate()?;
@@ -697,7 +765,20 @@ pub fn run(args: &PoseArgs) -> Result<(), String> {
             args.samples
         )
     })?;
-    let default_q = vector(&default_pose(robot));
+    let default_q = match &args.q {
+        Some(text) => {
+            let q: Vec<f64> = text
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|e| format!("--q: {e} in {text:?}"))?;
+            let q: [f64; JOINTS] = q
+                .try_into()
+                .map_err(|_| format!("--q needs 7 joint positions, got {text:?}"))?;
+            vector(&q)
+        }
+        None => vector(&default_pose(robot)),
+    };
     let default = figures(&arm, &spec, &default_q);
     let default_violations = match &default {
         Ok(p) => violations(&arm, &spec, p),
@@ -769,6 +850,9 @@ pub fn posture_json(p: &Posture) -> serde_json::Value {
         "impact_torque_joint": p.impact_torque.1 + 1,
         "impact_speed_jump_ratio": p.impact_speed_jump.0,
         "impact_speed_jump_joint": p.impact_speed_jump.1 + 1,
+        "impact_tilt_rate_radps": p.impact_tilt_rate,
+        "collision_ratio": p.collision_ratio.0,
+        "collision_ratio_joint": p.collision_ratio.1 + 1,
         "gravity_torque_ratio": p.gravity.0,
         "gravity_torque_joint": p.gravity.1 + 1,
         "joint_margin": p.joint_margin.0,
@@ -833,6 +917,18 @@ fn cells(p: &Posture, spec: &PostureSpec) -> Vec<(String, String)> {
                 "{:.2} of q̇_max (joint {})",
                 p.impact_speed_jump.0,
                 p.impact_speed_jump.1 + 1
+            ),
+        ),
+        (
+            "  plate tilt rate".into(),
+            format!("{:.2} rad/s", p.impact_tilt_rate),
+        ),
+        (
+            "held-still impact vs collision".into(),
+            format!(
+                "{:.2} of threshold (joint {})",
+                p.collision_ratio.0,
+                p.collision_ratio.1 + 1
             ),
         ),
         (

@@ -299,6 +299,7 @@ fn core_state(
         jacobian: Matrix6x7::from_column_slice(&jacobian),
         mass: Matrix7::from_column_slice(&model.mass(s)),
         coriolis: Vector7::from(model.coriolis(s)),
+        gravity: Vector7::from(model.gravity(s)),
     }
 }
 
@@ -562,12 +563,16 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     }
 
     // 5. The start pose.
-    move_to_start(&robot, limits, o.robot.start_q, o.robot.start_speed, &stop)?;
+    let start_q = o
+        .robot
+        .start_q
+        .unwrap_or_else(|| softcatch_fixtures::plant::catch_pose(limits.model));
+    move_to_start(&robot, limits, start_q, o.robot.start_speed, &stop)?;
     let state = robot.read_once().map_err(refused("read state"))?;
     let start_error = state
         .q
         .iter()
-        .zip(&o.robot.start_q)
+        .zip(&start_q)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     if stop.load(Ordering::Relaxed) {
@@ -1118,7 +1123,7 @@ mod tests {
     fn start_move(stop_at: Option<f64>) -> ([f64; 7], f64) {
         let limits = RobotLimits::for_model(RobotModel::Fr3);
         let from = [0.0, 0.0, 0.0, -1.57, 0.0, 1.57, 0.785];
-        let goal = RobotConfig::default().start_q;
+        let goal = softcatch_fixtures::plant::catch_pose(RobotModel::Fr3);
         let speed = 0.2;
         let mut m = StartMove::new(from, goal, limits, speed).unwrap();
         let dt = 1e-3;
@@ -1153,7 +1158,7 @@ mod tests {
     #[test]
     fn the_start_move_reaches_the_pose_within_the_scaled_limits() {
         let (q, t) = start_move(None);
-        assert_eq!(q, RobotConfig::default().start_q);
+        assert_eq!(q, softcatch_fixtures::plant::catch_pose(RobotModel::Fr3));
         println!("start move: {t:.2} s");
     }
 
@@ -1163,7 +1168,7 @@ mod tests {
         let (q, t) = start_move(Some(1.0));
         println!("stopped at 1 s, at rest at {t:.3} s (full move {full:.2} s)");
         assert!(t < 2.0 && t < full, "braking took until {t} s");
-        assert_ne!(q, RobotConfig::default().start_q);
+        assert_ne!(q, softcatch_fixtures::plant::catch_pose(RobotModel::Fr3));
     }
 
     /// The forwarder publishes every queued record in order and the callback's health, with the

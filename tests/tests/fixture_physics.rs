@@ -348,8 +348,11 @@ fn joint_friction_dissipates_and_shows_in_tau_j() {
         ..Default::default()
     };
     let dq0 = Vector7::from([0.3, -0.2, 0.3, 0.2, -0.4, 0.4, 0.6]);
+    // A configuration away from the limits where 0.3 s of 2 Nm·s/rad halves the arm's energy.
+    let q0 = Vector7::from([1.582, -1.084, -1.604, -2.454, 1.871, 1.181, 1.513]);
     let config = PlantConfig {
         friction,
+        q0,
         dq0,
         ball0: ball_out_of_the_way(),
         ..PlantConfig::default()
