@@ -22,7 +22,7 @@
 
 #![allow(clippy::needless_range_loop)] // joint and axis loops over parallel arrays
 
-use nalgebra::Cholesky;
+use nalgebra::{Cholesky, SMatrix};
 
 use crate::types::{JOINTS, Matrix6x7, Vector6, Vector7};
 
@@ -81,38 +81,70 @@ pub struct Capacity {
     pub binding_joint: usize,
 }
 
-/// J⁺d and the unit null direction n of a full-rank 6×7 `jacobian`, or `None` where JJᵀ is not
-/// positive definite (a singular configuration) or an input is not finite.
+/// The pseudo-inverse J⁺ = Jᵀ(JJᵀ)⁻¹ and the unit null direction n of a full-rank 6×7
+/// Jacobian: factorised once per configuration and shared by every capacity and resolution
+/// there (a 6×6 Cholesky; the rest are products).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Redundancy {
+    pinv: SMatrix<f64, JOINTS, 6>,
+    null: Vector7,
+}
+
+impl Redundancy {
+    /// `None` where JJᵀ is not positive definite (a singular configuration) or `jacobian` is
+    /// not finite.
+    pub fn new(jacobian: &Matrix6x7) -> Option<Self> {
+        if !jacobian.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let chol = Cholesky::new(jacobian * jacobian.transpose())?;
+        let pinv = chol.solve(jacobian).transpose();
+        // I − J⁺J = n·nᵀ: its largest diagonal entry n_i² picks a well-conditioned column.
+        let projector = pinv * jacobian;
+        let (mut best, mut best_value) = (0, f64::NEG_INFINITY);
+        for i in 0..JOINTS {
+            let d = 1.0 - projector[(i, i)];
+            if d > best_value {
+                (best, best_value) = (i, d);
+            }
+        }
+        if best_value <= 1e-12 {
+            return None;
+        }
+        let mut n = -projector.column(best).into_owned();
+        n[best] += 1.0;
+        let norm = n.norm();
+        (norm > 0.0).then(|| Self {
+            pinv,
+            null: n / norm,
+        })
+    }
+
+    /// J⁺ (7×6): column k the minimum-norm joint rates per unit rate along axis k.
+    pub fn pseudo_inverse(&self) -> &SMatrix<f64, JOINTS, 6> {
+        &self.pinv
+    }
+
+    /// The unit null direction n (J·n = 0).
+    pub fn null_direction(&self) -> &Vector7 {
+        &self.null
+    }
+
+    /// J⁺·`direction` and n; `None` for a non-finite direction.
+    fn split(&self, direction: &Vector6) -> Option<(Vector7, Vector7)> {
+        direction
+            .iter()
+            .all(|x| x.is_finite())
+            .then(|| (self.pinv * direction, self.null))
+    }
+}
+
+/// [`Redundancy::new`]'s J⁺d and n in one call.
 pub fn pseudo_inverse_and_null(
     jacobian: &Matrix6x7,
     direction: &Vector6,
 ) -> Option<(Vector7, Vector7)> {
-    if !jacobian
-        .iter()
-        .chain(direction.iter())
-        .all(|x| x.is_finite())
-    {
-        return None;
-    }
-    let jt = jacobian.transpose();
-    let chol = Cholesky::new(jacobian * jt)?;
-    let a = jt * chol.solve(direction);
-    // I − J⁺J = n·nᵀ: its largest diagonal entry n_i² picks a well-conditioned column.
-    let projector = jt * chol.solve(jacobian);
-    let (mut best, mut best_value) = (0, f64::NEG_INFINITY);
-    for i in 0..JOINTS {
-        let d = 1.0 - projector[(i, i)];
-        if d > best_value {
-            (best, best_value) = (i, d);
-        }
-    }
-    if best_value <= 1e-12 {
-        return None;
-    }
-    let mut n = -projector.column(best).into_owned();
-    n[best] += 1.0;
-    let norm = n.norm();
-    (norm > 0.0).then(|| (a, n / norm))
+    Redundancy::new(jacobian)?.split(direction)
 }
 
 /// The largest rate r along `direction` (a twist direction, [linear; angular], any length) that
@@ -124,10 +156,42 @@ pub fn capacity(
     direction: &Vector6,
     bounds: &JointBounds,
 ) -> Option<Capacity> {
-    if !bounds.contains_zero() || direction.norm_squared() == 0.0 {
-        return None;
+    Redundancy::new(jacobian)?.capacity(direction, bounds)
+}
+
+impl Redundancy {
+    /// [`capacity`] at this configuration.
+    pub fn capacity(&self, direction: &Vector6, bounds: &JointBounds) -> Option<Capacity> {
+        if !bounds.contains_zero() || direction.norm_squared() == 0.0 {
+            return None;
+        }
+        let (a, n) = self.split(direction)?;
+        optimum(&a, &n, bounds)
     }
-    let (a, n) = pseudo_inverse_and_null(jacobian, direction)?;
+
+    /// [`resolve`] at this configuration.
+    pub fn resolve(&self, twist: &Vector6, limit: &[f64; JOINTS]) -> Option<Resolution> {
+        let size = twist.norm();
+        if size == 0.0 {
+            return twist.iter().all(|x| x.is_finite()).then(|| Resolution {
+                joint_rates: Vector7::zeros(),
+                peak_ratio: 0.0,
+            });
+        }
+        let c = self.capacity(&(twist / size), &JointBounds::symmetric(limit, 1.0))?;
+        if c.rate <= 0.0 {
+            return None;
+        }
+        let scale = size / c.rate;
+        Some(Resolution {
+            joint_rates: c.joint_rates * scale,
+            peak_ratio: scale,
+        })
+    }
+}
+
+/// The two-variable programme: the largest r with `lower ≤ r·a + s·n ≤ upper` for some s.
+fn optimum(a: &Vector7, n: &Vector7, bounds: &JointBounds) -> Option<Capacity> {
     // For a given r, joint i confines s to [α_i + β_i r, γ_i + δ_i r] (or bounds r directly
     // where n_i ≈ 0).
     let mut lo = [(0.0, 0.0); JOINTS];
@@ -214,26 +278,7 @@ pub struct Resolution {
 /// Resolves `twist` into the joint rates of smallest peak ratio to `limit` (per joint, > 0) at
 /// a configuration with `jacobian`; `None` where [`capacity`] is.
 pub fn resolve(jacobian: &Matrix6x7, twist: &Vector6, limit: &[f64; JOINTS]) -> Option<Resolution> {
-    let size = twist.norm();
-    if size == 0.0 {
-        return twist.iter().all(|x| x.is_finite()).then(|| Resolution {
-            joint_rates: Vector7::zeros(),
-            peak_ratio: 0.0,
-        });
-    }
-    let c = capacity(
-        jacobian,
-        &(twist / size),
-        &JointBounds::symmetric(limit, 1.0),
-    )?;
-    if c.rate <= 0.0 {
-        return None;
-    }
-    let scale = size / c.rate;
-    Some(Resolution {
-        joint_rates: c.joint_rates * scale,
-        peak_ratio: scale,
-    })
+    Redundancy::new(jacobian)?.resolve(twist, limit)
 }
 
 /// The peak ratio max_i |q̇_i| / limit_i of the minimum-norm resolution J⁺·twist (what
@@ -323,9 +368,9 @@ impl PlanBoundsConfig {
 /// Velocity and acceleration bounds of the six planned axes [x, y, z, rx, ry, rz].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisBounds {
-    /// |v_k| ≤ velocity[k], m/s or rad/s.
+    /// Velocity bound of each axis, m/s or rad/s.
     pub velocity: [f64; 6],
-    /// |a_k| ≤ acceleration[k], m/s² or rad/s².
+    /// Acceleration bound of each axis, m/s² or rad/s².
     pub acceleration: [f64; 6],
     /// The joint that bounds the vertical speed (0-based).
     pub vertical_speed_joint: usize,
@@ -338,7 +383,7 @@ pub struct AxisBounds {
 /// axis's J⁺ column, the joint rates per unit rate along it. `None` at a singular
 /// configuration or for non-finite inputs.
 pub fn reserved_bounds(
-    jacobian: &Matrix6x7,
+    arm: &Redundancy,
     dq_max: &[f64; JOINTS],
     ddq_max: &[f64; JOINTS],
     config: &PlanBoundsConfig,
@@ -354,7 +399,7 @@ pub fn reserved_bounds(
     let (mut used_velocity, mut used_acceleration) = (Vector7::zeros(), Vector7::zeros());
     for k in 0..6 {
         let e = Vector6::from_fn(|i, _| if i == k { 1.0 } else { 0.0 });
-        columns[k] = pseudo_inverse_and_null(jacobian, &e)?.0;
+        columns[k] = arm.pinv.column(k).into_owned();
         if k == 2 {
             continue;
         }
@@ -363,8 +408,8 @@ pub fn reserved_bounds(
         } else {
             (config.angular_speed, config.angular_acceleration)
         };
-        bounds.velocity[k] = capacity(jacobian, &e, &speed)?.rate.min(v);
-        bounds.acceleration[k] = capacity(jacobian, &e, &acceleration)?.rate.min(a);
+        bounds.velocity[k] = within(arm, &e, &columns[k], &speed, v)?;
+        bounds.acceleration[k] = within(arm, &e, &columns[k], &acceleration, a)?;
         used_velocity += columns[k].abs() * bounds.velocity[k];
         used_acceleration += columns[k].abs() * bounds.acceleration[k];
     }
@@ -386,6 +431,26 @@ pub fn reserved_bounds(
     Some((bounds, columns))
 }
 
+/// `rate` along the unit axis `e`, or less if the joints cannot give that much: the
+/// programme is solved only when the minimum-norm rates `column` (J⁺e) do not already fit.
+fn within(
+    arm: &Redundancy,
+    e: &Vector6,
+    column: &Vector7,
+    bounds: &JointBounds,
+    rate: f64,
+) -> Option<f64> {
+    let fits = column
+        .iter()
+        .zip(&bounds.upper)
+        .all(|(c, u)| libm::fabs(*c) * rate <= *u);
+    if fits {
+        Some(rate)
+    } else {
+        Some(arm.capacity(e, bounds)?.rate.min(rate))
+    }
+}
+
 /// The vertical speed and acceleration bounds of the plan (the catch's direction, planned
 /// downwards) at a configuration with `jacobian`: what the joint limits leave after the joint
 /// rates the other axes' plans take (`used_velocity`, `used_acceleration`, rad/s and rad/s²,
@@ -393,7 +458,7 @@ pub fn reserved_bounds(
 /// Returns (speed, acceleration, the joint that bounds the speed). `None` at a singular
 /// configuration or for non-finite inputs.
 pub fn vertical_bounds(
-    jacobian: &Matrix6x7,
+    arm: &Redundancy,
     dq_max: &[f64; JOINTS],
     ddq_max: &[f64; JOINTS],
     config: &PlanBoundsConfig,
@@ -410,8 +475,8 @@ pub fn vertical_bounds(
     );
     let acceleration = JointBounds::symmetric(ddq_max, config.joint_acceleration_fraction)
         .tightened(used_acceleration, &Vector7::zeros(), floor);
-    let v = capacity(jacobian, &down, &speed)?;
-    let a = capacity(jacobian, &down, &acceleration)?;
+    let v = arm.capacity(&down, &speed)?;
+    let a = arm.capacity(&down, &acceleration)?;
     Some((v.rate, a.rate, v.binding_joint))
 }
 
@@ -420,20 +485,20 @@ pub fn vertical_bounds(
 /// superposition, any plan within these boxes needs at most the configured fractions of the
 /// joint limits (where the impact jump had to be floored, the jump's room is what gives).
 pub fn plan_bounds(
-    jacobian: &Matrix6x7,
+    arm: &Redundancy,
     dq_max: &[f64; JOINTS],
     ddq_max: &[f64; JOINTS],
     config: &PlanBoundsConfig,
     jump: &Vector7,
 ) -> Option<AxisBounds> {
-    let (mut bounds, columns) = reserved_bounds(jacobian, dq_max, ddq_max, config)?;
+    let (mut bounds, columns) = reserved_bounds(arm, dq_max, ddq_max, config)?;
     let (mut used_velocity, mut used_acceleration) = (Vector7::zeros(), Vector7::zeros());
     for k in [0, 1, 3, 4, 5] {
         used_velocity += columns[k].abs() * bounds.velocity[k];
         used_acceleration += columns[k].abs() * bounds.acceleration[k];
     }
     let (v, a, joint) = vertical_bounds(
-        jacobian,
+        arm,
         dq_max,
         ddq_max,
         config,
@@ -609,7 +674,8 @@ mod tests {
         let ddq = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0];
         for seed in 0..100 {
             let j = jacobian(seed + 1000);
-            let b = plan_bounds(&j, &limits(), &ddq, &config, &Vector7::zeros()).unwrap();
+            let arm = Redundancy::new(&j).unwrap();
+            let b = plan_bounds(&arm, &limits(), &ddq, &config, &Vector7::zeros()).unwrap();
             // Corners of the velocity box: the worst case of a linear map over a box.
             for corner in 0..64u32 {
                 let twist = Vector6::from_fn(|k, _| {

@@ -28,7 +28,8 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use softcatch_core::capacity::{
-    JointBounds, PlanBoundsConfig, capacity, minimum_norm_peak_ratio, resolve, vertical_bounds,
+    JointBounds, PlanBoundsConfig, Redundancy, capacity, minimum_norm_peak_ratio, resolve,
+    vertical_bounds,
 };
 use softcatch_core::impact::{ContactNormal, ImpactParams, PulseShape, predict_impact};
 use softcatch_core::limits::{RobotLimits, RobotModel};
@@ -441,8 +442,17 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
     let mut figures = None;
     for _ in 0..4 {
         let none = Vector7::zeros();
-        let (v, a, _) = vertical_bounds(&j, &l.dq_max, &l.ddq_max, &spec.plan, &none, &none, &jump)
-            .ok_or(Rejection::Singular)?;
+        let redundancy = Redundancy::new(&j).ok_or(Rejection::Singular)?;
+        let (v, a, _) = vertical_bounds(
+            &redundancy,
+            &l.dq_max,
+            &l.ddq_max,
+            &spec.plan,
+            &none,
+            &none,
+            &jump,
+        )
+        .ok_or(Rejection::Singular)?;
         let v = v.min(spec.plan_speed_cap(arm));
         let (closing, displacement, plate_speed) = best_closing_speed(spec.drop_height, v, a);
         let ball_velocity = Vector3::new(0.0, 0.0, -(closing + plate_speed));

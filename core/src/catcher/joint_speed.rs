@@ -6,27 +6,22 @@
 
 use nalgebra::Vector6;
 
-use crate::capacity::{JointBounds, capacity};
-use crate::types::{RobotState, Vector7};
+use crate::capacity::JointBounds;
+use crate::types::Vector7;
 
 use super::Catcher;
 
 impl Catcher {
     /// The largest factor (≤ 1) by which `twist` can be executed with joint rates within the
     /// joint-speed bound. Near a singularity 1: the controller handles that case.
-    pub(super) fn joint_speed_scale(&self, s: &RobotState, twist: &[f64; 6]) -> f64 {
-        self.joint_speed_scale_with(s, twist, &Vector7::zeros())
+    pub(super) fn joint_speed_scale(&self, twist: &[f64; 6]) -> f64 {
+        self.joint_speed_scale_with(twist, &Vector7::zeros())
     }
 
     /// [`Self::joint_speed_scale`] such that a joint-velocity jump `jump` (rad/s) added to the
     /// scaled motion stays within the bound too: a joint the jump speeds up keeps |jump_i| free
     /// (down to [`crate::capacity::PlanBoundsConfig::floor`] of the bound).
-    pub(super) fn joint_speed_scale_with(
-        &self,
-        s: &RobotState,
-        twist: &[f64; 6],
-        jump: &Vector7,
-    ) -> f64 {
+    pub(super) fn joint_speed_scale_with(&self, twist: &[f64; 6], jump: &Vector7) -> f64 {
         let v = Vector6::from_row_slice(twist);
         let size = v.norm();
         if size == 0.0 {
@@ -39,7 +34,10 @@ impl Catcher {
             jump,
             cfg.floor,
         );
-        match capacity(&s.jacobian, &(v / size), &bounds) {
+        match self
+            .redundancy
+            .and_then(|r| r.capacity(&(v / size), &bounds))
+        {
             Some(c) => (c.rate / size).min(1.0),
             None => 1.0,
         }

@@ -16,18 +16,25 @@
 //!   displacement since contact (clamped by the HVS to its per-axis maximum, 750 N/m).
 //!
 //! The choices that hold (the measurements behind them: `docs/decisions.md`, catcher):
-//! - Joint-speed bound: every desired twist is scaled so that its minimum-norm joint velocity
-//!   J⁺ẋ_d stays within [`CatcherConfig::joint_speed_fraction`] of the joint limits; before
-//!   contact the bound also keeps free, on each joint the impact will speed up, the impact
-//!   forecast's joint-velocity jump Δq̇ ([`ImpactForecast::joint_velocity_change`]).
+//! - Plan bounds from the arm: before each plan the velocity and acceleration bounds of every
+//!   axis come from the joint limits at the measured configuration
+//!   ([`CatcherConfig::plan_bounds`], [`crate::capacity`]): x, y and the rotations get their
+//!   reservations, z — solved last — what their plans leave, less the joint-velocity jump the
+//!   last impact forecast predicts ([`ImpactForecast::joint_velocity_change`]). The plan the QP
+//!   returns is one the arm can follow; a joint-speed safety net (the same resolution) scales
+//!   any twist that would still need more.
+//! - Redundancy: the null space follows the joint rates of the desired twist with the smallest
+//!   peak ratio to the limits and the posture they integrate to
+//!   ([`CatcherConfig::follow_null_space`]), the distribution the bounds assume.
 //! - Planning: the planner runs with its own step Δt (default 4 ms) and is re-solved every
-//!   Δt / T ticks (T the control period, 1 ms); between solves the first planned velocity is
-//!   held and the desired pose is integrated from it. A 4 ms step keeps the horizon of a 27 cm
-//!   drop (≈ 0.23 s) near 60 stages, well inside `Planner<PLANNER_CAPACITY>`.
+//!   Δt / T ticks (T the control period, 1 ms). Between solves the desired velocity moves
+//!   linearly to the plan's first velocity, reaching it on the step's last tick; the slope is
+//!   fed forward as the desired acceleration, and the desired pose integrates the ramp. A 4 ms
+//!   step keeps the horizon of a 27 cm drop near 60 stages, well inside
+//!   `Planner<PLANNER_CAPACITY>`. Without a plan (the object gone) the plate brakes at its
+//!   bounds.
 //! - Each solve starts from the *desired* state (the integrated pose and the velocity last
-//!   commanded): the impedance law lags the plan, and the planner's acceleration bound allows
-//!   one step of Δv from its initial velocity. The measured pose enters once, on entering
-//!   PreCatch.
+//!   commanded), not the measured one. The measured pose enters once, on entering PreCatch.
 //! - Worst-case planning time: a planning tick's solves share the planner's work budget,
 //!   [`PLANNER_WORK_BUDGET`] = 30 iteration equivalents by default
 //!   ([`PlannerConfig::work_budget`]); while a solve is unfinished the plan is
@@ -38,14 +45,10 @@
 //!   path with a time scaling: a phase σ replaces the time since contact and advances at a
 //!   rate r ∈ (0, 1], dσ/dt = r. The desired position is the KMP's mean position at σ and the
 //!   desired velocity r times its velocity there, so slowing down never bends the path. The
-//!   rate is the smallest of
-//!   - the joint-speed bound (as before contact, without the reserve);
-//!   - the keep-on-plate bound: the plate must not accelerate downwards faster than
-//!     [`CatcherConfig::max_downward_acceleration`], or the object — held by gravity alone —
-//!     lifts off. The KMP's own acceleration a(σ) (finite difference of its velocity) becomes
-//!     r²·a under the scaling, so r ≤ √(a_max / a_down);
-//!   - the previous rate plus [`CatcherConfig::rate_recovery`]·Δt (it recovers smoothly and
-//!     drops at once).
+//!   desired velocity starts at the measured one, and r keeps its change per tick within
+//!   [`CatcherConfig::max_downward_acceleration`] downwards (the object rests on the plate by
+//!   gravity alone) and the arm's vertical acceleration capacity upwards, within the
+//!   joint-speed bound and a recovery slew of [`CatcherConfig::rate_recovery`] towards 1.
 //! - Impact forecast: each plan's catching point (for `FpIc`, the object's predicted arrival
 //!   at the plate with the plate at rest) goes through the impact model ([`crate::impact`])
 //!   with the current J and M, for [`CatcherConfig::impact_duration`] and a half-sine pulse.
@@ -59,7 +62,7 @@ use core::fmt;
 
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
-use crate::capacity::PlanBoundsConfig;
+use crate::capacity::{PlanBoundsConfig, Redundancy};
 use crate::contact::{ContactConfig, ContactDetector};
 use crate::control::{
     CartesianImpedance, ControlError, ControlFault, ControlStatus, ControllerConfig, DampingDesign,
@@ -444,7 +447,7 @@ pub struct TickOutput {
     /// Estimated contact force on the plate, in `O`, N.
     pub contact_force: Vector3<f64>,
     /// The desired twist was scaled down to the joint-speed bound
-    /// ([`CatcherConfig::joint_speed_fraction`]), by this factor (1 = not scaled). In PostCatch:
+    /// ([`crate::capacity::PlanBoundsConfig::joint_speed_fraction`]), by this factor (1 = not scaled). In PostCatch:
     /// the KMP's time-scaling rate r (see the module docs).
     pub twist_scale: f64,
     /// KMP phase σ (time along the post-catch trajectory), s; 0 before contact.
@@ -488,6 +491,8 @@ pub struct Catcher {
     ramp_start: f64,
     /// Joint rates of the desired twist (the null space's velocity reference), rad/s.
     joint_velocity: Vector7,
+    /// J⁺ and the null direction at this tick's configuration (`None`: singular).
+    redundancy: Option<Redundancy>,
     contact: Option<Contact>,
     twist_scale: f64,
     slow_since: Option<f64>,
@@ -537,6 +542,7 @@ impl Catcher {
             ramp: ([0.0; 6], [0.0; 6]),
             ramp_start: 0.0,
             joint_velocity: Vector7::zeros(),
+            redundancy: None,
             contact: None,
             twist_scale: 1.0,
             slow_since: None,
@@ -682,6 +688,7 @@ impl Catcher {
         };
         self.started = true;
         self.last_valid_pose = s.ee_pose;
+        self.redundancy = Redundancy::new(&s.jacobian);
         let estimate = self.detector.update(s, &input.wrench);
         out.contact_force = estimate.force;
         self.twist_scale = 1.0;
@@ -704,20 +711,20 @@ impl Catcher {
             Phase::PostCatch => self.post_catch(s, dt),
             Phase::Hold => {}
         }
-        self.follow_in_null_space(s, dt);
+        self.follow_in_null_space(dt);
     }
 
     /// The null space's references: the joint rates of the desired twist with the smallest
     /// peak ratio to the limits ([`crate::capacity::resolve`]), and the posture they integrate
     /// to, so the self-motion follows the distribution the joint-speed bounds assume instead of
     /// whatever the dynamics give.
-    fn follow_in_null_space(&mut self, s: &RobotState, dt: f64) {
+    fn follow_in_null_space(&mut self, dt: f64) {
         if !self.config.follow_null_space {
             return;
         }
         let twist = Vector6::from_row_slice(&self.velocity);
         let limits = &self.config.controller.limits.joint.dq_max;
-        self.joint_velocity = match crate::capacity::resolve(&s.jacobian, &twist, limits) {
+        self.joint_velocity = match self.redundancy.and_then(|r| r.resolve(&twist, limits)) {
             Some(r) => r.joint_rates,
             None => Vector7::zeros(),
         };

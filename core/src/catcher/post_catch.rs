@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use crate::capacity::{JointBounds, capacity};
+use crate::capacity::JointBounds;
 use crate::learn::{HumanVariableStiffness, kmp};
 use crate::types::{Pose, RobotState};
 
@@ -62,7 +62,7 @@ impl Catcher {
                     velocity.x = 0.0;
                     velocity.y = 0.0;
                 }
-                let rate = self.post_catch_rate(s, &velocity, dt);
+                let rate = self.post_catch_rate(&velocity, dt);
                 self.kmp_rate = rate;
                 self.kmp_phase += rate * dt;
                 self.desired.position = position;
@@ -101,16 +101,16 @@ impl Catcher {
     /// bound and the recovery slew.
     ///
     /// [`CatcherConfig::max_downward_acceleration`]: super::CatcherConfig::max_downward_acceleration
-    fn post_catch_rate(&self, s: &RobotState, v: &Vector3<f64>, dt: f64) -> f64 {
+    fn post_catch_rate(&self, v: &Vector3<f64>, dt: f64) -> f64 {
         /// The phase always advances (a rate of zero would stop the catch for good).
         const MIN_RATE: f64 = 0.05;
         let twist = [v.x, v.y, v.z, 0.0, 0.0, 0.0];
-        let speed_bound = self.joint_speed_scale(s, &twist);
+        let speed_bound = self.joint_speed_scale(&twist);
         let mut next = (self.kmp_rate + self.config.rate_recovery * dt).min(1.0);
         let (mut lower, mut upper) = (MIN_RATE, next.min(speed_bound));
         if dt > 0.0 && libm::fabs(v.z) > 1e-6 {
             let down = self.config.max_downward_acceleration * dt;
-            let up = self.vertical_acceleration_capacity(s) * dt;
+            let up = self.vertical_acceleration_capacity() * dt;
             // r·v_z within [previous − down, previous + up].
             let (a, b) = (
                 (self.velocity[2] - down) / v.z,
@@ -127,13 +127,14 @@ impl Catcher {
 
     /// The largest upward plate acceleration within the joint acceleration limits at the
     /// measured configuration (plan bounds' fraction), m/s²; the downward bound if singular.
-    fn vertical_acceleration_capacity(&self, s: &RobotState) -> f64 {
+    fn vertical_acceleration_capacity(&self) -> f64 {
         let up = nalgebra::Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
         let bounds = JointBounds::symmetric(
             &self.config.controller.limits.joint.ddq_max,
             self.config.plan_bounds.joint_acceleration_fraction,
         );
-        capacity(&s.jacobian, &up, &bounds)
+        self.redundancy
+            .and_then(|r| r.capacity(&up, &bounds))
             .map_or(self.config.max_downward_acceleration, |c| c.rate)
     }
 }

@@ -3,10 +3,10 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::capacity::{PlanBoundsConfig, reserved_bounds, vertical_bounds};
+use crate::capacity::{PlanBoundsConfig, Redundancy, reserved_bounds, vertical_bounds};
 use crate::limits::RobotLimits;
 use crate::plan::{AXES, AxisBoundsHook, PlanStatus};
-use crate::types::{JOINTS, Matrix6x7, RobotState, Twist, Vector7};
+use crate::types::{RobotState, Twist, Vector7};
 
 use super::{Catcher, Method, Phase};
 
@@ -28,7 +28,7 @@ impl Catcher {
         if self.ticks_since_plan >= self.replan_period {
             self.ticks_since_plan = 0;
             if let Some(o) = self.last_object {
-                let hook = self.arm_bounds(s);
+                let hook = self.arm_bounds();
                 // Planned from the desired state: the impedance law lags the plan (docs/decisions.md).
                 let v = &self.velocity;
                 let commanded = Twist {
@@ -68,7 +68,7 @@ impl Catcher {
             self.velocity[k] = from + (to - from) * progress;
             self.acceleration[k] = if moving { (to - from) / step } else { 0.0 };
         }
-        let scale = self.limit_joint_speed(s);
+        let scale = self.limit_joint_speed();
         for a in &mut self.acceleration {
             *a *= scale;
         }
@@ -85,15 +85,12 @@ impl Catcher {
     /// Sets the planner's bounds of the axes other than z from the joint limits at the measured
     /// configuration ([`reserved_bounds`]) and returns the hook that bounds z from what their
     /// plans leave; `None` at a singular configuration, which keeps the last bounds.
-    fn arm_bounds(&mut self, s: &RobotState) -> Option<ArmBounds> {
+    fn arm_bounds(&mut self) -> Option<ArmBounds> {
         let limits = self.config.controller.limits;
         let cfg = self.config.plan_bounds;
-        let (b, columns) = reserved_bounds(
-            &s.jacobian,
-            &limits.joint.dq_max,
-            &limits.joint.ddq_max,
-            &cfg,
-        )?;
+        let arm = self.redundancy?;
+        let (b, columns) =
+            reserved_bounds(&arm, &limits.joint.dq_max, &limits.joint.ddq_max, &cfg)?;
         let caps = self.rate_caps();
         for k in [0, 1, 3, 4, 5] {
             let (v, a) = self.feasible(k, b.velocity[k], b.acceleration[k], &caps);
@@ -102,7 +99,7 @@ impl Catcher {
         }
         let v_now = self.velocity[2];
         Some(ArmBounds {
-            jacobian: s.jacobian,
+            arm,
             columns,
             limits,
             config: cfg,
@@ -167,12 +164,12 @@ impl Catcher {
     /// safety net that rarely acts.
     ///
     /// [`ImpactForecast::joint_velocity_change`]: super::ImpactForecast::joint_velocity_change
-    fn limit_joint_speed(&mut self, s: &RobotState) -> f64 {
+    fn limit_joint_speed(&mut self) -> f64 {
         let jump = match (self.phase, self.impact) {
             (Phase::PreCatch, Some(i)) => i.joint_velocity_change,
             _ => Vector7::zeros(),
         };
-        let scale = self.joint_speed_scale_with(s, &self.velocity, &jump);
+        let scale = self.joint_speed_scale_with(&self.velocity, &jump);
         if scale < 1.0 {
             for x in &mut self.velocity {
                 *x *= scale;
@@ -184,12 +181,12 @@ impl Catcher {
 }
 
 /// The vertical axis's bounds from the arm, computed when the planner reaches z: the joint
-/// rates the other axes' plans take (their largest over the horizon, each axis resolved by
-/// J⁺) and the impact's jump come off the joint limits, and z gets the rest
-/// ([`vertical_bounds`]).
+/// rates the other axes' plans take (bounded by each axis's largest speed and speed change
+/// over its plan, resolved by J⁺) and the impact's jump come off the joint limits, and z gets
+/// the rest ([`vertical_bounds`]).
 #[derive(Debug, Clone, Copy)]
 struct ArmBounds {
-    jacobian: Matrix6x7,
+    arm: Redundancy,
     /// J⁺ columns of the six axes.
     columns: [Vector7; 6],
     limits: RobotLimits,
@@ -213,30 +210,24 @@ impl AxisBoundsHook for ArmBounds {
         if axis != 2 {
             return None;
         }
+        // Each axis's largest speed and speed change over its plan, times its J⁺ column: an
+        // upper bound of the joint rates the plans take together (triangle inequality), at
+        // O(T) instead of O(7·T) per axis.
         let (mut used_v, mut used_a) = (Vector7::zeros(), Vector7::zeros());
-        let steps = solved.iter().map(|s| s.len()).max().unwrap_or(0);
-        for k in 0..steps {
-            let (mut qd, mut qdd) = (Vector7::zeros(), Vector7::zeros());
-            for a in [0, 1, 3, 4, 5] {
-                let plan = solved[a];
-                let (Some(&v), previous) = (plan.get(k), k.checked_sub(1)) else {
-                    continue;
-                };
-                let before = previous
-                    .and_then(|p| plan.get(p))
-                    .copied()
-                    .unwrap_or(initial[a]);
-                qd += self.columns[a] * v;
-                qdd += self.columns[a] * ((v - before) / self.dt);
+        for a in [0, 1, 3, 4, 5] {
+            let (mut peak_v, mut peak_dv) = (0.0_f64, 0.0_f64);
+            let mut before = initial[a];
+            for &v in solved[a] {
+                peak_v = peak_v.max(libm::fabs(v));
+                peak_dv = peak_dv.max(libm::fabs(v - before));
+                before = v;
             }
-            for i in 0..JOINTS {
-                used_v[i] = used_v[i].max(libm::fabs(qd[i]));
-                used_a[i] = used_a[i].max(libm::fabs(qdd[i]));
-            }
+            used_v += self.columns[a].abs() * peak_v;
+            used_a += self.columns[a].abs() * (peak_dv / self.dt);
         }
         let j = &self.limits.joint;
         let (v, a, _) = vertical_bounds(
-            &self.jacobian,
+            &self.arm,
             &j.dq_max,
             &j.ddq_max,
             &self.config,
