@@ -10,7 +10,7 @@
 //! [catcher]
 //! pre_catch_stiffness = 750.0     # N/m
 //! rotational_stiffness = 80.0     # Nm/rad
-//! joint_speed_fraction = 0.8      # of the joint velocity limits, impact jump included
+//! joint_speed_fraction = 0.75     # of the joint velocity limits, impact jump included
 //! kmp_lateral = false
 //!
 //! [planner]
