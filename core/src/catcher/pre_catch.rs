@@ -93,7 +93,13 @@ impl Catcher {
             reserved_bounds(&arm, &limits.joint.dq_max, &limits.joint.ddq_max, &cfg)?;
         let caps = self.rate_caps();
         for k in [0, 1, 3, 4, 5] {
-            let (v, a) = self.feasible(k, b.velocity[k], b.acceleration[k], &caps);
+            let (v, a) = feasible(
+                b.velocity[k],
+                b.acceleration[k],
+                caps[k],
+                self.velocity[k],
+                self.config.planner.dt,
+            );
             // Positive and finite by construction; a refusal keeps the last bounds.
             let _ = self.planner.set_rate_limits(k, v, a);
         }
@@ -143,17 +149,6 @@ impl Catcher {
             p.angular_acceleration_max.min(c.rotational_acceleration),
         );
         [lin, lin, lin, ang, ang, ang]
-    }
-
-    /// Bounds `(v, a)` for axis `k` within `caps`, the velocity bound kept at least the speed
-    /// the plate can brake to within one planner step, so the plan stays feasible from the
-    /// velocity last commanded.
-    fn feasible(&self, k: usize, v: f64, a: f64, caps: &[(f64, f64); 6]) -> (f64, f64) {
-        let a = a.min(caps[k].1);
-        let v = v
-            .min(caps[k].0)
-            .max(libm::fabs(self.velocity[k]) - a * self.config.planner.dt + 1e-9);
-        (v, a)
     }
 
     /// Scales the desired twist (and so the acceleration fed forward) down to the joint-speed
@@ -235,10 +230,15 @@ impl AxisBoundsHook for ArmBounds {
             &used_a,
             &self.jump,
         )?;
-        let a = a.min(self.caps.1);
-        let v = v
-            .min(self.caps.0)
-            .max(libm::fabs(self.v_now) - a * self.dt + 1e-9);
-        Some((v, a))
+        Some(feasible(v, a, self.caps, self.v_now, self.dt))
     }
+}
+
+/// Bounds `(v, a)` within `caps` (velocity, acceleration), the velocity bound kept at least the
+/// speed a plate moving at `v_now` can brake to within one planner step `dt`, so the plan stays
+/// feasible from the velocity last commanded.
+fn feasible(v: f64, a: f64, caps: (f64, f64), v_now: f64, dt: f64) -> (f64, f64) {
+    let a = a.min(caps.1);
+    let v = v.min(caps.0).max(libm::fabs(v_now) - a * dt + 1e-9);
+    (v, a)
 }
