@@ -41,14 +41,18 @@ pub struct ImpactForecast {
 
 impl Catcher {
     /// The impact forecast for an object arriving at `relative` velocity (object minus plate,
-    /// m/s) on the plate as it is now (normal: the EE z axis).
+    /// m/s) on the plate as it is now (normal: the EE z axis), `offset` (m, in `O`) from the
+    /// plate centre: an off-centre impact also turns the plate, and the joints with it.
     pub(super) fn forecast(
         &self,
         s: &RobotState,
         relative: &Vector3<f64>,
+        offset: &Vector3<f64>,
     ) -> Option<ImpactForecast> {
         let normal = s.ee_pose.orientation * Vector3::z();
-        let contact = ContactNormal::at_origin(normal).ok()?;
+        // The contact point lies in the plate's surface, below the object's centre.
+        let lever = offset - normal * normal.dot(offset);
+        let contact = ContactNormal::new(normal, lever).ok()?;
         let impact = predict_impact(
             &self.config.object,
             &s.jacobian,
@@ -91,6 +95,10 @@ impl Catcher {
         let height = s.ee_pose.position.z + self.config.planner.object_radius;
         let t = o.ballistic.time_to_height(height, Crossing::Descending)?;
         let arrival = o.ballistic.state_at(t);
-        self.forecast(s, &arrival.velocity)
+        self.forecast(
+            s,
+            &arrival.velocity,
+            &(arrival.position - s.ee_pose.position),
+        )
     }
 }

@@ -48,8 +48,10 @@ impl Catcher {
                     // rest within the acceleration bounds, never in one step.
                     _ => self.braking_step(),
                 };
-                let relative = plan.catching_point.map(|c| c.object_velocity - c.velocity);
-                self.impact = relative.and_then(|v| self.forecast(s, &v));
+                self.impact = plan.catching_point.and_then(|c| {
+                    let object = o.ballistic.state_at(c.time - o.time).position;
+                    self.forecast(s, &(c.object_velocity - c.velocity), &(object - c.position))
+                });
                 self.ramp = (self.velocity, next);
                 self.ramp_start = s.time;
             }
