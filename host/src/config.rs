@@ -9,7 +9,7 @@
 //! ```toml
 //! [catcher]
 //! pre_catch_stiffness = 750.0     # N/m
-//! rotational_stiffness = 80.0     # Nm/rad
+//! rotational_stiffness = 110.0    # Nm/rad
 //! joint_speed_fraction = 0.75     # of the joint velocity limits, impact jump included
 //! kmp_lateral = false
 //!

@@ -131,9 +131,11 @@ pub struct CatcherConfig {
     /// which assumes unit inertia and is unstable at [`CatcherConfig::rotational_stiffness`] on
     /// the plate's small rotational inertia (`docs/decisions.md`).
     pub controller: ControllerConfig,
-    /// Rotational stiffness per axis in every phase but Fault, Nm/rad. Default 80: the plate
-    /// must stay level while it moves through the post-catch trajectory or the ball rolls off,
-    /// and the controller's default 20 Nm/rad lets it tilt too far (`docs/decisions.md`).
+    /// Rotational stiffness per axis in every phase but Fault, Nm/rad. Default 110: the plate
+    /// must stay level while it moves through the post-catch trajectory, and an off-centre
+    /// impact at the matched speed must not spin it (the ball then rolls off the plate); 80
+    /// lost balls to both on the fixture, 120 and more trip the wrist's velocity limits with
+    /// heavy balls (`docs/decisions.md`).
     pub rotational_stiffness: f64,
     /// The contact trigger. Default [`ContactConfig::default`] (3 N).
     pub contact: ContactConfig,
@@ -208,7 +210,7 @@ impl Default for CatcherConfig {
                 damping: DampingDesign::DoubleDiagonalisation,
                 ..ControllerConfig::default()
             },
-            rotational_stiffness: 80.0,
+            rotational_stiffness: 110.0,
             contact: ContactConfig::default(),
             pre_catch_stiffness: Gains::PAPER_TRANSLATIONAL_STIFFNESS,
             fault_stiffness: 250.0,
