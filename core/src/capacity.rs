@@ -24,6 +24,7 @@
 
 use nalgebra::{Cholesky, SMatrix};
 
+use crate::limits::RobotLimits;
 use crate::types::{JOINTS, Matrix6x7, Vector6, Vector7};
 
 /// Null-direction components below this magnitude leave `s` unconstrained by their joint.
@@ -46,6 +47,24 @@ impl JointBounds {
             lower: limit.map(|l| -fraction * l),
             upper: limit.map(|l| fraction * l),
         }
+    }
+
+    /// The bounds scaled by `fraction` (0–1).
+    pub fn scaled(&self, fraction: f64) -> Self {
+        Self {
+            lower: self.lower.map(|l| l * fraction),
+            upper: self.upper.map(|u| u * fraction),
+        }
+    }
+
+    /// The limits of `limits` at joint positions `q`: the joint velocity limits there
+    /// ([`RobotLimits::velocity_limits_at`]) and the acceleration limits.
+    pub fn at(limits: &RobotLimits, q: &Vector7) -> (Self, Self) {
+        let (lower, upper) = limits.velocity_limits_at(q);
+        (
+            Self { lower, upper },
+            Self::symmetric(&limits.joint.ddq_max, 1.0),
+        )
     }
 
     /// Bounds for a motion that shares the joints with others taking `usage` (either sign) and
@@ -384,12 +403,12 @@ pub struct AxisBounds {
 /// configuration or for non-finite inputs.
 pub fn reserved_bounds(
     arm: &Redundancy,
-    dq_max: &[f64; JOINTS],
-    ddq_max: &[f64; JOINTS],
+    speed_limits: &JointBounds,
+    acceleration_limits: &JointBounds,
     config: &PlanBoundsConfig,
 ) -> Option<(AxisBounds, [Vector7; 6])> {
-    let speed = JointBounds::symmetric(dq_max, config.joint_speed_fraction);
-    let acceleration = JointBounds::symmetric(ddq_max, config.joint_acceleration_fraction);
+    let speed = speed_limits.scaled(config.joint_speed_fraction);
+    let acceleration = acceleration_limits.scaled(config.joint_acceleration_fraction);
     let mut columns = [Vector7::zeros(); 6];
     let mut bounds = AxisBounds {
         velocity: [0.0; 6],
@@ -415,9 +434,15 @@ pub fn reserved_bounds(
     }
     let floor = config.floor;
     let share = |used: &Vector7, bound: &JointBounds| {
-        used.iter()
-            .zip(&bound.upper)
-            .map(|(u, b)| if *u > 0.0 { (1.0 - floor) * b / u } else { 1.0 })
+        (0..JOINTS)
+            .map(|i| {
+                let room = bound.upper[i].min(-bound.lower[i]);
+                if used[i] > 0.0 {
+                    ((1.0 - floor) * room / used[i]).max(0.0)
+                } else {
+                    1.0
+                }
+            })
             .fold(1.0_f64, f64::min)
     };
     let (sv, sa) = (
@@ -440,10 +465,11 @@ fn within(
     bounds: &JointBounds,
     rate: f64,
 ) -> Option<f64> {
-    let fits = column
-        .iter()
-        .zip(&bounds.upper)
-        .all(|(c, u)| libm::fabs(*c) * rate <= *u);
+    // The reservation is used both ways.
+    let fits = (0..JOINTS).all(|i| {
+        let r = libm::fabs(column[i]) * rate;
+        r <= bounds.upper[i] && -r >= bounds.lower[i]
+    });
     if fits {
         Some(rate)
     } else {
@@ -459,8 +485,8 @@ fn within(
 /// configuration or for non-finite inputs.
 pub fn vertical_bounds(
     arm: &Redundancy,
-    dq_max: &[f64; JOINTS],
-    ddq_max: &[f64; JOINTS],
+    speed_limits: &JointBounds,
+    acceleration_limits: &JointBounds,
     config: &PlanBoundsConfig,
     used_velocity: &Vector7,
     used_acceleration: &Vector7,
@@ -468,12 +494,12 @@ pub fn vertical_bounds(
 ) -> Option<(f64, f64, usize)> {
     let down = Vector6::new(0.0, 0.0, -1.0, 0.0, 0.0, 0.0);
     let floor = config.floor;
-    let speed = JointBounds::symmetric(dq_max, config.joint_speed_fraction).tightened(
-        used_velocity,
-        jump,
-        floor,
-    );
-    let acceleration = JointBounds::symmetric(ddq_max, config.joint_acceleration_fraction)
+    let speed =
+        speed_limits
+            .scaled(config.joint_speed_fraction)
+            .tightened(used_velocity, jump, floor);
+    let acceleration = acceleration_limits
+        .scaled(config.joint_acceleration_fraction)
         .tightened(used_acceleration, &Vector7::zeros(), floor);
     let v = arm.capacity(&down, &speed)?;
     let a = arm.capacity(&down, &acceleration)?;
@@ -486,12 +512,12 @@ pub fn vertical_bounds(
 /// joint limits (where the impact jump had to be floored, the jump's room is what gives).
 pub fn plan_bounds(
     arm: &Redundancy,
-    dq_max: &[f64; JOINTS],
-    ddq_max: &[f64; JOINTS],
+    speed_limits: &JointBounds,
+    acceleration_limits: &JointBounds,
     config: &PlanBoundsConfig,
     jump: &Vector7,
 ) -> Option<AxisBounds> {
-    let (mut bounds, columns) = reserved_bounds(arm, dq_max, ddq_max, config)?;
+    let (mut bounds, columns) = reserved_bounds(arm, speed_limits, acceleration_limits, config)?;
     let (mut used_velocity, mut used_acceleration) = (Vector7::zeros(), Vector7::zeros());
     for k in [0, 1, 3, 4, 5] {
         used_velocity += columns[k].abs() * bounds.velocity[k];
@@ -499,8 +525,8 @@ pub fn plan_bounds(
     }
     let (v, a, joint) = vertical_bounds(
         arm,
-        dq_max,
-        ddq_max,
+        speed_limits,
+        acceleration_limits,
         config,
         &used_velocity,
         &used_acceleration,
@@ -675,7 +701,14 @@ mod tests {
         for seed in 0..100 {
             let j = jacobian(seed + 1000);
             let arm = Redundancy::new(&j).unwrap();
-            let b = plan_bounds(&arm, &limits(), &ddq, &config, &Vector7::zeros()).unwrap();
+            let b = plan_bounds(
+                &arm,
+                &JointBounds::symmetric(&limits(), 1.0),
+                &JointBounds::symmetric(&ddq, 1.0),
+                &config,
+                &Vector7::zeros(),
+            )
+            .unwrap();
             // Corners of the velocity box: the worst case of a linear map over a box.
             for corner in 0..64u32 {
                 let twist = Vector6::from_fn(|k, _| {

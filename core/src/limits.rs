@@ -70,6 +70,18 @@ pub struct CartesianLimits {
     pub elbow_jerk: f64,
 }
 
+/// Position-dependent joint velocity limits: near a position limit the velocity towards it is
+/// limited to what the joint can brake from before reaching it,
+/// `upper(q) = min(dq_max, max(0, −offset + √(2·deceleration·(q_max − q))))` and symmetrically
+/// below.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityEnvelope {
+    /// Velocity offset per joint, rad/s.
+    pub offset: [f64; JOINTS],
+    /// Deceleration limit per joint, rad/s².
+    pub deceleration: [f64; JOINTS],
+}
+
 /// The complete limits table of one arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotLimits {
@@ -77,6 +89,8 @@ pub struct RobotLimits {
     pub model: RobotModel,
     /// Joint-space limits.
     pub joint: JointLimits,
+    /// The position-dependent joint velocity limits the robot enforces, if any.
+    pub velocity_envelope: Option<VelocityEnvelope>,
     /// Cartesian limits.
     pub cartesian: CartesianLimits,
     /// Where the numbers come from.
@@ -124,6 +138,7 @@ impl RobotLimits {
             tau_max: [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0],
             dtau_max: [1000.0; JOINTS],
         },
+        velocity_envelope: None,
         cartesian: CartesianLimits {
             translational_velocity: 1.7,
             translational_acceleration: 13.0,
@@ -151,6 +166,12 @@ impl RobotLimits {
             tau_max: [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0],
             dtau_max: [1000.0; JOINTS],
         },
+        // The `position_based_velocity_limits` of Franka's FR3 description (the URDF the robot
+        // serves, as libfranka's joint_velocity_limits reads it): offsets and deceleration limits.
+        velocity_envelope: Some(VelocityEnvelope {
+            offset: [0.30, 0.20, 0.20, 0.30, 0.35, 0.35, 0.35],
+            deceleration: [6.0, 2.585, 3.5, 4.0, 17.0, 5.5, 17.0],
+        }),
         cartesian: CartesianLimits {
             translational_velocity: 3.0,
             translational_acceleration: 9.0,
@@ -172,6 +193,30 @@ impl RobotLimits {
             RobotModel::Panda => &Self::PANDA,
             RobotModel::Fr3 => &Self::FR3,
         }
+    }
+
+    /// The joint velocity limits at the joint positions `q`, rad/s: `(lower, upper)`, with
+    /// `lower ≤ 0 ≤ upper` — `∓dq_max`, tightened near the position limits by the
+    /// [`VelocityEnvelope`] where the arm has one (a joint at or beyond a limit may not move
+    /// further towards it). A non-finite `q` gives the constant limits.
+    pub fn velocity_limits_at(&self, q: &Vector7) -> ([f64; JOINTS], [f64; JOINTS]) {
+        let j = &self.joint;
+        let mut lower = j.dq_max.map(|v| -v);
+        let mut upper = j.dq_max;
+        let Some(e) = &self.velocity_envelope else {
+            return (lower, upper);
+        };
+        for i in 0..JOINTS {
+            if !q[i].is_finite() {
+                continue;
+            }
+            let brake = |room: f64| {
+                (-e.offset[i] + libm::sqrt(2.0 * e.deceleration[i] * room.max(0.0))).max(0.0)
+            };
+            upper[i] = upper[i].min(brake(j.q_max[i] - q[i]));
+            lower[i] = lower[i].max(-brake(q[i] - j.q_min[i]));
+        }
+        (lower, upper)
     }
 
     /// `tau_max` as a vector, Nm.
@@ -261,6 +306,30 @@ mod tests {
             // 1000 Nm/s is 1 Nm per 1 ms tick.
             assert!((l.torque_step(CONTROL_PERIOD)[0] - 1.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn the_fr3_velocity_envelope_closes_towards_the_position_limits() {
+        let l = RobotLimits::FR3;
+        let mut q = Vector7::from([0.0, 0.0, 0.0, -1.5, 0.0, 2.5, 0.0]);
+        let (lo, hi) = l.velocity_limits_at(&q);
+        // Far from the limits: the constant limits.
+        assert_eq!(hi[0], 2.62);
+        assert_eq!(lo[0], -2.62);
+        // Joint 2 at 0.97 rad: −0.2 + √(2·2.585·(1.7837 − 0.97)) = 1.851 rad/s up, 2.62 down.
+        q[1] = 0.97;
+        let (lo, hi) = l.velocity_limits_at(&q);
+        let expected = -0.2 + (2.0_f64 * 2.585 * (1.7837 - 0.97)).sqrt();
+        assert!((hi[1] - expected).abs() < 1e-12 && (hi[1] - 1.851).abs() < 1e-3);
+        assert_eq!(lo[1], -2.62);
+        // At the limit: no further motion towards it; beyond it, still none (never negative).
+        q[1] = 1.7837;
+        assert_eq!(l.velocity_limits_at(&q).1[1], 0.0);
+        q[1] = 1.9;
+        assert_eq!(l.velocity_limits_at(&q).1[1], 0.0);
+        // The Panda has none.
+        let p = RobotLimits::PANDA.velocity_limits_at(&q);
+        assert_eq!(p.1, RobotLimits::PANDA.joint.dq_max);
     }
 
     #[test]

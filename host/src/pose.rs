@@ -28,8 +28,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use softcatch_core::capacity::{
-    JointBounds, PlanBoundsConfig, Redundancy, capacity, minimum_norm_peak_ratio, resolve,
-    vertical_bounds,
+    JointBounds, PlanBoundsConfig, Redundancy, resolve, vertical_bounds,
 };
 use softcatch_core::impact::{ContactNormal, ImpactParams, PulseShape, predict_impact};
 use softcatch_core::limits::{RobotLimits, RobotModel};
@@ -427,14 +426,18 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
     let mass = model.mass_matrix(&kin);
     let gravity = model.gravity_torques(&kin, &Vector3::new(0.0, 0.0, -G));
     let gravity = worst_ratio(&gravity, &l.tau_max);
-    let travel = travel_down(arm, spec, q);
+    let (travel, on_the_way) = travel_down(arm, spec, q);
     let down = Vector6::new(0.0, 0.0, -1.0, 0.0, 0.0, 0.0);
-    let speed =
-        capacity(&j, &down, &JointBounds::symmetric(&l.dq_max, 1.0)).ok_or(Rejection::Singular)?;
-    let speed_min_norm =
-        1.0 / minimum_norm_peak_ratio(&j, &down, &l.dq_max).ok_or(Rejection::Singular)?;
-    let accel =
-        capacity(&j, &down, &JointBounds::symmetric(&l.ddq_max, 1.0)).ok_or(Rejection::Singular)?;
+    // The robot's joint limits at q (an FR3's velocity limits close towards its position limits).
+    let (speed_limits, accel_limits) = JointBounds::at(&arm.limits, q);
+    let redundancy = Redundancy::new(&j).ok_or(Rejection::Singular)?;
+    let speed = redundancy
+        .capacity(&down, &speed_limits)
+        .ok_or(Rejection::Singular)?;
+    let speed_min_norm = minimum_norm_rate(&redundancy, &down, &speed_limits);
+    let accel = redundancy
+        .capacity(&down, &accel_limits)
+        .ok_or(Rejection::Singular)?;
     let contact = ContactNormal::at_origin(n).map_err(|_| Rejection::Singular)?;
     // The plan bounds reserve the impact's jump, which depends on the closing speed the bounds
     // allow: a few fixed-point rounds from no reserve.
@@ -442,17 +445,27 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
     let mut figures = None;
     for _ in 0..4 {
         let none = Vector7::zeros();
-        let redundancy = Redundancy::new(&j).ok_or(Rejection::Singular)?;
-        let (v, a, _) = vertical_bounds(
+        let (mut v, mut a, _) = vertical_bounds(
             &redundancy,
-            &l.dq_max,
-            &l.ddq_max,
+            &speed_limits,
+            &accel_limits,
             &spec.plan,
             &none,
             &none,
             &jump,
         )
         .ok_or(Rejection::Singular)?;
+        // The catch happens on the way down: the bounds there count too.
+        for qk in on_the_way.iter().flatten() {
+            let (_, jk) = arm.state(qk);
+            let (sk, ak) = JointBounds::at(&arm.limits, qk);
+            if let Some((vk, ack, _)) = Redundancy::new(&jk)
+                .and_then(|r| vertical_bounds(&r, &sk, &ak, &spec.plan, &none, &none, &jump))
+            {
+                v = v.min(vk);
+                a = a.min(ack);
+            }
+        }
         let v = v.min(spec.plan_speed_cap(arm));
         let (closing, displacement, plate_speed) = best_closing_speed(spec.drop_height, v, a);
         let ball_velocity = Vector3::new(0.0, 0.0, -(closing + plate_speed));
@@ -515,6 +528,26 @@ fn at_rest_collision_ratio(
     Ok(worst_ratio(&peak, &thresholds))
 }
 
+/// The largest rate along `direction` the minimum-norm joint rates J⁺·d allow within `bounds`
+/// (what the null direction improves on).
+fn minimum_norm_rate(arm: &Redundancy, direction: &Vector6, bounds: &JointBounds) -> f64 {
+    let a = arm.pseudo_inverse() * direction;
+    (0..JOINTS)
+        .map(|i| {
+            let room = if a[i] > 0.0 {
+                bounds.upper[i]
+            } else {
+                -bounds.lower[i]
+            };
+            if a[i] == 0.0 {
+                f64::INFINITY
+            } else {
+                room / a[i].abs()
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 impl PostureSpec {
     /// The robot's Cartesian speed limit at the plan's speed fraction, m/s.
     fn plan_speed_cap(&self, arm: &Arm7) -> f64 {
@@ -574,8 +607,10 @@ fn geometry(kin: &Kinematics, spec: &PostureSpec) -> Result<(), Rejection> {
 /// How far the plate can move straight down from `q` (orientation and horizontal position
 /// held) along the joint rates the controller uses, before a joint comes within half the
 /// margin of its limit, the geometry fails or the arm turns singular; up to 2·`spec.travel`.
-fn travel_down(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> f64 {
+/// Also returns the configurations the path passes 5 and 10 cm down (where a catch happens).
+fn travel_down(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> (f64, [Option<Vector7>; 2]) {
     const STEP: f64 = 0.005;
+    let mut on_the_way = [None; 2];
     let l = &arm.limits.joint;
     let start = arm.model.kinematics(q).ee;
     let mut q = *q;
@@ -587,7 +622,7 @@ fn travel_down(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> f64 {
     while travelled < 2.0 * spec.travel {
         let (_, j) = arm.state(&q);
         let Some(r) = resolve(&j, &Vector6::new(0.0, 0.0, -STEP, 0.0, 0.0, 0.0), &l.dq_max) else {
-            return travelled;
+            return (travelled, on_the_way);
         };
         q += r.joint_rates;
         travelled += STEP;
@@ -602,10 +637,15 @@ fn travel_down(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> f64 {
         }
         let kin = arm.model.kinematics(&q);
         if joint_margin(l, &q).0 < half.joint_margin || geometry_floor(&kin, spec).is_err() {
-            return travelled - STEP;
+            return (travelled - STEP, on_the_way);
+        }
+        for (slot, depth) in on_the_way.iter_mut().zip([0.05, 0.10]) {
+            if slot.is_none() && travelled >= depth - 1e-9 {
+                *slot = Some(q);
+            }
         }
     }
-    travelled
+    (travelled, on_the_way)
 }
 
 /// The geometric checks that still apply while the plate is lowered: links above the base.

@@ -1045,6 +1045,50 @@ mod tests {
     use super::*;
     use softcatch_fixtures::plant::{Plant, PlantConfig};
 
+    /// The core's FR3 velocity envelope is libfranka's (franka-rs's port of its rate limiter),
+    /// never looser: the core's position limits are the FCI document's, a little inside the
+    /// URDF's that libfranka uses.
+    #[test]
+    fn the_fr3_velocity_envelope_is_libfrankas_or_tighter() {
+        use franka::rate_limiting::{
+            JOINT_VELOCITY_LIMITS_TOLERANCE, compute_lower_limits_joint_velocity,
+            compute_upper_limits_joint_velocity,
+        };
+        let limits = RobotLimits::for_model(RobotModel::Fr3);
+        let mut closest = 1.0_f64;
+        for k in 0..2000 {
+            let q: [f64; 7] = std::array::from_fn(|i| {
+                let t = ((k * 7 + i) as f64 * 0.618_033_988_75).fract();
+                limits.joint.q_min[i] + t * (limits.joint.q_max[i] - limits.joint.q_min[i])
+            });
+            let (lo, hi) = limits.velocity_limits_at(&Vector7::from(q));
+            let (flo, fhi) = (
+                compute_lower_limits_joint_velocity(&q),
+                compute_upper_limits_joint_velocity(&q),
+            );
+            for i in 0..7 {
+                let tol = JOINT_VELOCITY_LIMITS_TOLERANCE[i];
+                assert!(
+                    hi[i] <= fhi[i] + tol + 1e-9,
+                    "q {q:?} joint {i}: {} > {}",
+                    hi[i],
+                    fhi[i]
+                );
+                assert!(
+                    lo[i] >= flo[i] - tol - 1e-9,
+                    "q {q:?} joint {i}: {} < {}",
+                    lo[i],
+                    flo[i]
+                );
+                if fhi[i] + tol < 2.0 {
+                    closest = closest.min((fhi[i] + tol) - hi[i]);
+                }
+            }
+        }
+        // Same curves: where the envelope binds, ours is at most its position-limit shift below.
+        assert!(closest < 0.05, "never close to libfranka's: {closest}");
+    }
+
     /// franka-rs's FR3 model evaluated at the plate (flange ∘ our tool transform) against the
     /// fixture's own Panda kinematics at the catching pose: the two arms share their kinematics,
     /// so pose and Jacobian must agree; the FR3's masses differ from the Panda's, so the mass

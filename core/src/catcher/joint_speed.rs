@@ -6,7 +6,6 @@
 
 use nalgebra::Vector6;
 
-use crate::capacity::JointBounds;
 use crate::types::Vector7;
 
 use super::Catcher;
@@ -28,12 +27,11 @@ impl Catcher {
             return 1.0;
         }
         let cfg = &self.config.plan_bounds;
-        let limits = &self.config.controller.limits.joint.dq_max;
-        let bounds = JointBounds::symmetric(limits, cfg.joint_speed_fraction).tightened(
-            &Vector7::zeros(),
-            jump,
-            cfg.floor,
-        );
+        let bounds = self
+            .joint_limits
+            .0
+            .scaled(cfg.joint_speed_fraction)
+            .tightened(&Vector7::zeros(), jump, cfg.floor);
         match self
             .redundancy
             .and_then(|r| r.capacity(&(v / size), &bounds))

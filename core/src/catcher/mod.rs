@@ -62,7 +62,7 @@ use core::fmt;
 
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
-use crate::capacity::{PlanBoundsConfig, Redundancy};
+use crate::capacity::{JointBounds, PlanBoundsConfig, Redundancy};
 use crate::contact::{ContactConfig, ContactDetector};
 use crate::control::{
     CartesianImpedance, ControlError, ControlFault, ControlStatus, ControllerConfig, DampingDesign,
@@ -495,6 +495,9 @@ pub struct Catcher {
     joint_velocity: Vector7,
     /// J⁺ and the null direction at this tick's configuration (`None`: singular).
     redundancy: Option<Redundancy>,
+    /// The robot's joint velocity limits at this tick's joint positions (position-dependent
+    /// on an FR3) and its acceleration limits.
+    joint_limits: (JointBounds, JointBounds),
     contact: Option<Contact>,
     twist_scale: f64,
     slow_since: Option<f64>,
@@ -545,6 +548,7 @@ impl Catcher {
             ramp_start: 0.0,
             joint_velocity: Vector7::zeros(),
             redundancy: None,
+            joint_limits: JointBounds::at(&config.controller.limits, &Vector7::zeros()),
             contact: None,
             twist_scale: 1.0,
             slow_since: None,
@@ -691,6 +695,7 @@ impl Catcher {
         self.started = true;
         self.last_valid_pose = s.ee_pose;
         self.redundancy = Redundancy::new(&s.jacobian);
+        self.joint_limits = JointBounds::at(&self.config.controller.limits, &s.q);
         let estimate = self.detector.update(s, &input.wrench);
         out.contact_force = estimate.force;
         self.twist_scale = 1.0;

@@ -3,7 +3,6 @@
 
 use nalgebra::Vector3;
 
-use crate::capacity::JointBounds;
 use crate::learn::{HumanVariableStiffness, kmp};
 use crate::types::{Pose, RobotState};
 
@@ -129,10 +128,10 @@ impl Catcher {
     /// measured configuration (plan bounds' fraction), m/s²; the downward bound if singular.
     fn vertical_acceleration_capacity(&self) -> f64 {
         let up = nalgebra::Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
-        let bounds = JointBounds::symmetric(
-            &self.config.controller.limits.joint.ddq_max,
-            self.config.plan_bounds.joint_acceleration_fraction,
-        );
+        let bounds = self
+            .joint_limits
+            .1
+            .scaled(self.config.plan_bounds.joint_acceleration_fraction);
         self.redundancy
             .and_then(|r| r.capacity(&up, &bounds))
             .map_or(self.config.max_downward_acceleration, |c| c.rate)

@@ -3,8 +3,9 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::capacity::{PlanBoundsConfig, Redundancy, reserved_bounds, vertical_bounds};
-use crate::limits::RobotLimits;
+use crate::capacity::{
+    JointBounds, PlanBoundsConfig, Redundancy, reserved_bounds, vertical_bounds,
+};
 use crate::plan::{AXES, AxisBoundsHook, PlanStatus};
 use crate::types::{RobotState, Twist, Vector7};
 
@@ -88,11 +89,10 @@ impl Catcher {
     /// configuration ([`reserved_bounds`]) and returns the hook that bounds z from what their
     /// plans leave; `None` at a singular configuration, which keeps the last bounds.
     fn arm_bounds(&mut self) -> Option<ArmBounds> {
-        let limits = self.config.controller.limits;
         let cfg = self.config.plan_bounds;
         let arm = self.redundancy?;
-        let (b, columns) =
-            reserved_bounds(&arm, &limits.joint.dq_max, &limits.joint.ddq_max, &cfg)?;
+        let (speed, acceleration) = self.joint_limits;
+        let (b, columns) = reserved_bounds(&arm, &speed, &acceleration, &cfg)?;
         let caps = self.rate_caps();
         for k in [0, 1, 3, 4, 5] {
             let (v, a) = feasible(
@@ -109,7 +109,8 @@ impl Catcher {
         Some(ArmBounds {
             arm,
             columns,
-            limits,
+            speed,
+            acceleration,
             config: cfg,
             jump: self
                 .impact
@@ -186,7 +187,9 @@ struct ArmBounds {
     arm: Redundancy,
     /// J⁺ columns of the six axes.
     columns: [Vector7; 6],
-    limits: RobotLimits,
+    /// The joint velocity and acceleration limits at the configuration.
+    speed: JointBounds,
+    acceleration: JointBounds,
     config: PlanBoundsConfig,
     jump: Vector7,
     /// z's velocity and acceleration caps.
@@ -222,11 +225,10 @@ impl AxisBoundsHook for ArmBounds {
             used_v += self.columns[a].abs() * peak_v;
             used_a += self.columns[a].abs() * (peak_dv / self.dt);
         }
-        let j = &self.limits.joint;
         let (v, a, _) = vertical_bounds(
             &self.arm,
-            &j.dq_max,
-            &j.ddq_max,
+            &self.speed,
+            &self.acceleration,
             &self.config,
             &used_v,
             &used_a,
