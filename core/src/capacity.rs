@@ -690,12 +690,7 @@ mod tests {
     fn every_plan_within_the_bounds_fits_the_joint_limits() {
         let config = PlanBoundsConfig {
             joint_speed_fraction: 0.8,
-            joint_acceleration_fraction: 1.0,
-            lateral_speed: 0.2,
-            lateral_acceleration: 2.0,
-            angular_speed: 0.3,
-            angular_acceleration: 3.0,
-            floor: 0.2,
+            ..PlanBoundsConfig::default()
         };
         let ddq = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0];
         for seed in 0..100 {

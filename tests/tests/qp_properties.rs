@@ -21,6 +21,17 @@ fn solver(config: AxisConfig) -> Box<AxisSolver<CAP>> {
     Box::new(AxisSolver::new(config, Settings::default()).unwrap())
 }
 
+/// The object's velocity and lowest point over `t` steps of `dt` from step `tick` of its fall.
+fn fall(ball: &Ballistic, tick: usize, t: usize, dt: f64) -> (Vec<f64>, Vec<f64>) {
+    let vo = (0..t)
+        .map(|k| ball.state_at((tick + k) as f64 * dt).velocity.z)
+        .collect();
+    let po = (0..t)
+        .map(|k| ball.state_at((tick + k + 1) as f64 * dt).position.z - 0.0475)
+        .collect();
+    (vo, po)
+}
+
 fn z_axis(dt: f64) -> AxisConfig {
     AxisConfig {
         weights: Weights::PAPER_Z,
@@ -199,13 +210,7 @@ fn kkt_conditions_hold_at_returned_solutions() {
     let mut s = solver(config);
     let (mut p, mut v) = (0.5, 0.0);
     for tick in 0..150 {
-        let t = 390 - tick;
-        let vo: Vec<f64> = (0..t)
-            .map(|k| ball.state_at((tick + k) as f64 * 1e-3).velocity.z)
-            .collect();
-        let po: Vec<f64> = (0..t)
-            .map(|k| ball.state_at((tick + k + 1) as f64 * 1e-3).position.z - 0.0475)
-            .collect();
+        let (vo, po) = fall(&ball, tick, 390 - tick, 1e-3);
         let data = AxisData {
             position: p,
             velocity: v,
@@ -572,13 +577,7 @@ fn rate_limits_changed_at_run_time_solve_the_problem_with_those_limits() {
     let (mut p, mut v) = (0.5, 0.0);
     let mut active = 0;
     for tick in 0..30 {
-        let t = 100 - tick;
-        let vo: Vec<f64> = (0..t)
-            .map(|k| ball.state_at((tick + k) as f64 * 4e-3).velocity.z)
-            .collect();
-        let po: Vec<f64> = (0..t)
-            .map(|k| ball.state_at((tick + k + 1) as f64 * 4e-3).position.z - 0.0475)
-            .collect();
+        let (vo, po) = fall(&ball, tick, 100 - tick, 4e-3);
         let data = AxisData {
             position: p,
             velocity: v,
