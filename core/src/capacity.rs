@@ -158,14 +158,6 @@ impl Redundancy {
     }
 }
 
-/// [`Redundancy::new`]'s J⁺d and n in one call.
-pub fn pseudo_inverse_and_null(
-    jacobian: &Matrix6x7,
-    direction: &Vector6,
-) -> Option<(Vector7, Vector7)> {
-    Redundancy::new(jacobian)?.split(direction)
-}
-
 /// The largest rate r along `direction` (a twist direction, [linear; angular], any length) that
 /// joint rates within `bounds` can produce at a configuration with `jacobian`, and those rates.
 /// `None` at a singular configuration, for non-finite inputs, a zero direction, or bounds that
@@ -186,6 +178,27 @@ impl Redundancy {
         }
         let (a, n) = self.split(direction)?;
         optimum(&a, &n, bounds)
+    }
+
+    /// The largest rate along `direction` that the minimum-norm joint rates J⁺·d allow within
+    /// `bounds` (what [`Self::capacity`] improves on by the null direction); infinite if no
+    /// joint moves.
+    pub fn minimum_norm_rate(&self, direction: &Vector6, bounds: &JointBounds) -> f64 {
+        let a = self.pinv * direction;
+        (0..JOINTS)
+            .map(|i| {
+                let room = if a[i] > 0.0 {
+                    bounds.upper[i]
+                } else {
+                    -bounds.lower[i]
+                };
+                if a[i] == 0.0 {
+                    f64::INFINITY
+                } else {
+                    room / libm::fabs(a[i])
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// [`resolve`] at this configuration.
@@ -300,22 +313,6 @@ pub fn resolve(jacobian: &Matrix6x7, twist: &Vector6, limit: &[f64; JOINTS]) -> 
     Redundancy::new(jacobian)?.resolve(twist, limit)
 }
 
-/// The peak ratio max_i |q̇_i| / limit_i of the minimum-norm resolution J⁺·twist (what
-/// [`resolve`] improves on), or `None` at a singular configuration.
-pub fn minimum_norm_peak_ratio(
-    jacobian: &Matrix6x7,
-    twist: &Vector6,
-    limit: &[f64; JOINTS],
-) -> Option<f64> {
-    let (a, _) = pseudo_inverse_and_null(jacobian, twist)?;
-    Some(
-        a.iter()
-            .zip(limit)
-            .map(|(q, l)| libm::fabs(*q) / l)
-            .fold(0.0, f64::max),
-    )
-}
-
 /// How the joint limits are shared among the six planned axes (see [`plan_bounds`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanBoundsConfig {
@@ -391,46 +388,38 @@ pub struct AxisBounds {
     pub velocity: [f64; 6],
     /// Acceleration bound of each axis, m/s² or rad/s².
     pub acceleration: [f64; 6],
-    /// The joint that bounds the vertical speed (0-based).
-    pub vertical_speed_joint: usize,
 }
 
-/// The bounds of the axes other than z at a configuration with `jacobian`: each gets its
+/// The bounds of the axes other than z at the configuration of `arm`: each gets its
 /// reserved speed and acceleration (or what the joints give along it alone, if less), all of
 /// them scaled down together if, resolved by J⁺, they would take more than `1 − floor` of some
-/// joint. The z entries are zero here: they come from [`vertical_bounds`]. Also returns each
-/// axis's J⁺ column, the joint rates per unit rate along it. `None` at a singular
-/// configuration or for non-finite inputs.
+/// joint. The z entries are zero here: they come from [`vertical_bounds`]. `None` for
+/// non-finite bounds.
 pub fn reserved_bounds(
     arm: &Redundancy,
     speed_limits: &JointBounds,
     acceleration_limits: &JointBounds,
     config: &PlanBoundsConfig,
-) -> Option<(AxisBounds, [Vector7; 6])> {
+) -> Option<AxisBounds> {
     let speed = speed_limits.scaled(config.joint_speed_fraction);
     let acceleration = acceleration_limits.scaled(config.joint_acceleration_fraction);
-    let mut columns = [Vector7::zeros(); 6];
     let mut bounds = AxisBounds {
         velocity: [0.0; 6],
         acceleration: [0.0; 6],
-        vertical_speed_joint: 0,
     };
     let (mut used_velocity, mut used_acceleration) = (Vector7::zeros(), Vector7::zeros());
-    for k in 0..6 {
+    for k in [0, 1, 3, 4, 5] {
         let e = Vector6::from_fn(|i, _| if i == k { 1.0 } else { 0.0 });
-        columns[k] = arm.pinv.column(k).into_owned();
-        if k == 2 {
-            continue;
-        }
+        let column = arm.pinv.column(k).into_owned();
         let (v, a) = if k < 3 {
             (config.lateral_speed, config.lateral_acceleration)
         } else {
             (config.angular_speed, config.angular_acceleration)
         };
-        bounds.velocity[k] = within(arm, &e, &columns[k], &speed, v)?;
-        bounds.acceleration[k] = within(arm, &e, &columns[k], &acceleration, a)?;
-        used_velocity += columns[k].abs() * bounds.velocity[k];
-        used_acceleration += columns[k].abs() * bounds.acceleration[k];
+        bounds.velocity[k] = within(arm, &e, &column, &speed, v)?;
+        bounds.acceleration[k] = within(arm, &e, &column, &acceleration, a)?;
+        used_velocity += column.abs() * bounds.velocity[k];
+        used_acceleration += column.abs() * bounds.acceleration[k];
     }
     let floor = config.floor;
     let share = |used: &Vector7, bound: &JointBounds| {
@@ -453,7 +442,7 @@ pub fn reserved_bounds(
         bounds.velocity[k] *= sv;
         bounds.acceleration[k] *= sa;
     }
-    Some((bounds, columns))
+    Some(bounds)
 }
 
 /// `rate` along the unit axis `e`, or less if the joints cannot give that much: the
@@ -478,11 +467,11 @@ fn within(
 }
 
 /// The vertical speed and acceleration bounds of the plan (the catch's direction, planned
-/// downwards) at a configuration with `jacobian`: what the joint limits leave after the joint
-/// rates the other axes' plans take (`used_velocity`, `used_acceleration`, rad/s and rad/s²,
-/// magnitudes) and after the impact's joint-velocity `jump` (rad/s) on the side it pushes.
-/// Returns (speed, acceleration, the joint that bounds the speed). `None` at a singular
-/// configuration or for non-finite inputs.
+/// downwards) at the configuration of `arm`: what the joint limits `speed_limits` and
+/// `acceleration_limits` leave after the joint rates the other axes' plans take
+/// (`used_velocity`, `used_acceleration`, rad/s and rad/s², magnitudes) and after the
+/// impact's joint-velocity `jump` (rad/s) on the side it pushes.
+/// Returns (speed, acceleration); `None` for non-finite inputs.
 pub fn vertical_bounds(
     arm: &Redundancy,
     speed_limits: &JointBounds,
@@ -491,7 +480,7 @@ pub fn vertical_bounds(
     used_velocity: &Vector7,
     used_acceleration: &Vector7,
     jump: &Vector7,
-) -> Option<(f64, f64, usize)> {
+) -> Option<(f64, f64)> {
     let down = Vector6::new(0.0, 0.0, -1.0, 0.0, 0.0, 0.0);
     let floor = config.floor;
     let speed =
@@ -503,7 +492,7 @@ pub fn vertical_bounds(
         .tightened(used_acceleration, &Vector7::zeros(), floor);
     let v = arm.capacity(&down, &speed)?;
     let a = arm.capacity(&down, &acceleration)?;
-    Some((v.rate, a.rate, v.binding_joint))
+    Some((v.rate, a.rate))
 }
 
 /// The bounds of a plan whose other axes may use all of their reservation at once
@@ -517,13 +506,14 @@ pub fn plan_bounds(
     config: &PlanBoundsConfig,
     jump: &Vector7,
 ) -> Option<AxisBounds> {
-    let (mut bounds, columns) = reserved_bounds(arm, speed_limits, acceleration_limits, config)?;
+    let mut bounds = reserved_bounds(arm, speed_limits, acceleration_limits, config)?;
     let (mut used_velocity, mut used_acceleration) = (Vector7::zeros(), Vector7::zeros());
     for k in [0, 1, 3, 4, 5] {
-        used_velocity += columns[k].abs() * bounds.velocity[k];
-        used_acceleration += columns[k].abs() * bounds.acceleration[k];
+        let column = arm.pinv.column(k).abs();
+        used_velocity += column * bounds.velocity[k];
+        used_acceleration += column * bounds.acceleration[k];
     }
-    let (v, a, joint) = vertical_bounds(
+    let (v, a) = vertical_bounds(
         arm,
         speed_limits,
         acceleration_limits,
@@ -534,7 +524,6 @@ pub fn plan_bounds(
     )?;
     bounds.velocity[2] = v;
     bounds.acceleration[2] = a;
-    bounds.vertical_speed_joint = joint;
     Some(bounds)
 }
 
@@ -562,7 +551,7 @@ mod tests {
     /// Independent reference: the best feasible vertex among all pairwise intersections of the
     /// 14 constraint lines r·a_i + s·n_i = bound (and r = 0).
     fn vertex_enumeration(j: &Matrix6x7, d: &Vector6, b: &JointBounds) -> f64 {
-        let (a, n) = pseudo_inverse_and_null(j, d).unwrap();
+        let (a, n) = Redundancy::new(j).unwrap().split(d).unwrap();
         let mut lines = std::vec::Vec::new();
         for i in 0..JOINTS {
             lines.push((a[i], n[i], b.lower[i]));
@@ -641,7 +630,10 @@ mod tests {
                 .map(|(q, l)| q.abs() / l)
                 .fold(0.0, f64::max);
             assert!((peak - r.peak_ratio).abs() < 1e-9 * peak.max(1.0));
-            let mn = minimum_norm_peak_ratio(&j, &twist, &limits()).unwrap();
+            let arm = Redundancy::new(&j).unwrap();
+            let size = twist.norm();
+            let unit = JointBounds::symmetric(&limits(), 1.0);
+            let mn = size / arm.minimum_norm_rate(&(twist / size), &unit);
             assert!(r.peak_ratio <= mn * (1.0 + 1e-9), "seed {seed}");
             if r.peak_ratio < 0.95 * mn {
                 gained += 1;

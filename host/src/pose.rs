@@ -434,7 +434,7 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
     let speed = redundancy
         .capacity(&down, &speed_limits)
         .ok_or(Rejection::Singular)?;
-    let speed_min_norm = minimum_norm_rate(&redundancy, &down, &speed_limits);
+    let speed_min_norm = redundancy.minimum_norm_rate(&down, &speed_limits);
     let accel = redundancy
         .capacity(&down, &accel_limits)
         .ok_or(Rejection::Singular)?;
@@ -445,7 +445,7 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
     let mut figures = None;
     for _ in 0..4 {
         let none = Vector7::zeros();
-        let (mut v, mut a, _) = vertical_bounds(
+        let (mut v, mut a) = vertical_bounds(
             &redundancy,
             &speed_limits,
             &accel_limits,
@@ -459,7 +459,7 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
         for qk in on_the_way.iter().flatten() {
             let (_, jk) = arm.state(qk);
             let (sk, ak) = JointBounds::at(&arm.limits, qk);
-            if let Some((vk, ack, _)) = Redundancy::new(&jk)
+            if let Some((vk, ack)) = Redundancy::new(&jk)
                 .and_then(|r| vertical_bounds(&r, &sk, &ak, &spec.plan, &none, &none, &jump))
             {
                 v = v.min(vk);
@@ -469,7 +469,8 @@ pub fn figures(arm: &Arm7, spec: &PostureSpec, q: &Vector7) -> Result<Posture, R
         let v = v.min(spec.plan_speed_cap(arm));
         let (closing, displacement, plate_speed) = best_closing_speed(spec.drop_height, v, a);
         let ball_velocity = Vector3::new(0.0, 0.0, -(closing + plate_speed));
-        let dq = resolve(&j, &(down * plate_speed), &l.dq_max)
+        let dq = redundancy
+            .resolve(&(down * plate_speed), &l.dq_max)
             .ok_or(Rejection::Singular)?
             .joint_rates;
         let impact = predict_impact(&spec.object, &j, &mass, &dq, &contact, &ball_velocity)
@@ -526,26 +527,6 @@ fn at_rest_collision_ratio(
         .map_err(|_| Rejection::Singular)?;
     let thresholds = softcatch_fixtures::safety::CollisionThresholds::catching().joint_torque;
     Ok(worst_ratio(&peak, &thresholds))
-}
-
-/// The largest rate along `direction` the minimum-norm joint rates J⁺·d allow within `bounds`
-/// (what the null direction improves on).
-fn minimum_norm_rate(arm: &Redundancy, direction: &Vector6, bounds: &JointBounds) -> f64 {
-    let a = arm.pseudo_inverse() * direction;
-    (0..JOINTS)
-        .map(|i| {
-            let room = if a[i] > 0.0 {
-                bounds.upper[i]
-            } else {
-                -bounds.lower[i]
-            };
-            if a[i] == 0.0 {
-                f64::INFINITY
-            } else {
-                room / a[i].abs()
-            }
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 impl PostureSpec {

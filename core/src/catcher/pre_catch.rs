@@ -92,7 +92,7 @@ impl Catcher {
         let cfg = self.config.plan_bounds;
         let arm = self.redundancy?;
         let (speed, acceleration) = self.joint_limits;
-        let (b, columns) = reserved_bounds(&arm, &speed, &acceleration, &cfg)?;
+        let b = reserved_bounds(&arm, &speed, &acceleration, &cfg)?;
         let caps = self.rate_caps();
         for k in [0, 1, 3, 4, 5] {
             let (v, a) = feasible(
@@ -108,7 +108,6 @@ impl Catcher {
         let v_now = self.velocity[2];
         Some(ArmBounds {
             arm,
-            columns,
             speed,
             acceleration,
             config: cfg,
@@ -185,8 +184,6 @@ impl Catcher {
 #[derive(Debug, Clone, Copy)]
 struct ArmBounds {
     arm: Redundancy,
-    /// J⁺ columns of the six axes.
-    columns: [Vector7; 6],
     /// The joint velocity and acceleration limits at the configuration.
     speed: JointBounds,
     acceleration: JointBounds,
@@ -222,10 +219,11 @@ impl AxisBoundsHook for ArmBounds {
                 peak_dv = peak_dv.max(libm::fabs(v - before));
                 before = v;
             }
-            used_v += self.columns[a].abs() * peak_v;
-            used_a += self.columns[a].abs() * (peak_dv / self.dt);
+            let column = self.arm.pseudo_inverse().column(a).abs();
+            used_v += column * peak_v;
+            used_a += column * (peak_dv / self.dt);
         }
-        let (v, a, _) = vertical_bounds(
+        let (v, a) = vertical_bounds(
             &self.arm,
             &self.speed,
             &self.acceleration,
