@@ -23,6 +23,11 @@
 //!
 //! [contact]
 //! threshold = 3.0                 # N
+//!
+//! [level]                         # after contact: level the plate, keep the object centred
+//! enabled = true
+//! frequency = 2.5                 # rad/s, the centring loop
+//! max_tilt = 0.05                 # rad
 //! ```
 
 use std::fmt;
@@ -89,6 +94,8 @@ struct File {
     controller: ControllerSection,
     #[serde(default)]
     contact: ContactSection,
+    #[serde(default)]
+    level: LevelSection,
     #[serde(default)]
     robot: RobotSection,
     #[serde(default)]
@@ -212,6 +219,8 @@ struct PlannerSection {
     vertical_alpha: Option<f64>,
     vertical_beta: Option<f64>,
     vertical_gamma: Option<f64>,
+    horizontal_alpha: Option<f64>,
+    horizontal_beta: Option<f64>,
     velocity_max: Option<f64>,
     acceleration_max: Option<f64>,
     angular_velocity_max: Option<f64>,
@@ -242,6 +251,21 @@ struct ContactSection {
     threshold: Option<f64>,
     plate_mass: Option<f64>,
     plate_com: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LevelSection {
+    enabled: Option<bool>,
+    frequency: Option<f64>,
+    damping_ratio: Option<f64>,
+    observer_frequency: Option<f64>,
+    max_tilt: Option<f64>,
+    max_tilt_rate: Option<f64>,
+    integral_rate: Option<f64>,
+    rolling_factor: Option<f64>,
+    sensor_offset: Option<[f64; 3]>,
+    min_load_fraction: Option<f64>,
 }
 
 fn set<T: Copy>(target: &mut T, value: Option<T>) {
@@ -283,11 +307,26 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     set(&mut c.impact_duration, k.impact_duration);
     set(&mut c.object.object_mass, k.object_mass);
     set(&mut c.object.restitution, k.restitution);
+    let l = &file.level;
+    set(&mut c.level.enabled, l.enabled);
+    set(&mut c.level.frequency, l.frequency);
+    set(&mut c.level.damping_ratio, l.damping_ratio);
+    set(&mut c.level.observer_frequency, l.observer_frequency);
+    set(&mut c.level.max_tilt, l.max_tilt);
+    set(&mut c.level.max_tilt_rate, l.max_tilt_rate);
+    set(&mut c.level.integral_rate, l.integral_rate);
+    set(&mut c.level.rolling_factor, l.rolling_factor);
+    if let Some(o) = l.sensor_offset {
+        c.level.sensor_offset = o.into();
+    }
+    set(&mut c.level.min_load_fraction, l.min_load_fraction);
     let p = &file.planner;
     set(&mut c.planner.dt, p.dt);
     set(&mut c.planner.weights_vertical.alpha, p.vertical_alpha);
     set(&mut c.planner.weights_vertical.beta, p.vertical_beta);
     set(&mut c.planner.weights_vertical.gamma, p.vertical_gamma);
+    set(&mut c.planner.weights_horizontal.alpha, p.horizontal_alpha);
+    set(&mut c.planner.weights_horizontal.beta, p.horizontal_beta);
     set(&mut c.planner.velocity_max, p.velocity_max);
     set(&mut c.planner.acceleration_max, p.acceleration_max);
     set(&mut c.planner.angular_velocity_max, p.angular_velocity_max);

@@ -290,6 +290,7 @@ impl Scenario {
             plate_com: plate.plate_com,
             ..config.contact
         };
+        c.level.sensor_offset = plant.tool.sensor_in_ee();
         c
     }
 }

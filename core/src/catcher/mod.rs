@@ -77,11 +77,13 @@ use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
 
 mod forecast;
 mod joint_speed;
+mod level;
 mod log;
 mod post_catch;
 mod pre_catch;
 
 pub use forecast::ImpactForecast;
+pub use level::{LevelConfig, LevelState};
 pub use log::{LogRecord, log_flags};
 
 /// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each).
@@ -189,6 +191,9 @@ pub struct CatcherConfig {
     /// Default 5 ms: deliberately short (conservative) — the fixture's ball–plate contact
     /// lasts ≈ 8 ms; calibrate it from a recorded impact on the real plate.
     pub impact_duration: f64,
+    /// After contact: the plate levelled under the object's load and steered to keep the object
+    /// near its centre ([`level`](LevelConfig)). Default [`LevelConfig::default`] (on).
+    pub level: LevelConfig,
 }
 
 impl Default for CatcherConfig {
@@ -226,6 +231,7 @@ impl Default for CatcherConfig {
             rate_recovery: 20.0,
             object: ImpactParams::default(),
             impact_duration: 5e-3,
+            level: LevelConfig::default(),
         }
     }
 }
@@ -260,6 +266,7 @@ impl CatcherConfig {
             1.0,
         )?;
         positive("catcher.impact_duration", self.impact_duration)?;
+        self.level.validate()?;
         self.replan_period()?;
         Ok(())
     }
@@ -456,6 +463,9 @@ pub struct TickOutput {
     pub kmp_phase: f64,
     /// The impact forecast of the last plan, if the object's arrival is predicted.
     pub impact: Option<ImpactForecast>,
+    /// After contact with [`LevelConfig::enabled`]: where the object is estimated to be and the
+    /// plate's commanded tilt.
+    pub level: Option<LevelState>,
     /// This tick as one flat, fixed-size record (for logs and shared memory).
     pub log: LogRecord,
 }
@@ -510,6 +520,7 @@ pub struct Catcher {
     kmp_phase: f64,
     kmp_rate: f64,
     impact: Option<ImpactForecast>,
+    leveller: level::Leveller,
 }
 
 impl Catcher {
@@ -559,6 +570,7 @@ impl Catcher {
             kmp_phase: 0.0,
             kmp_rate: 1.0,
             impact: None,
+            leveller: level::Leveller::default(),
         })
     }
 
@@ -605,6 +617,9 @@ impl Catcher {
         out.twist_scale = self.twist_scale;
         out.kmp_phase = self.kmp_phase;
         out.impact = self.impact;
+        out.level = (matches!(self.phase, Phase::PostCatch | Phase::Hold)
+            && self.config.level.enabled)
+            .then(|| self.leveller.state());
         let plan = self.planner.last_plan();
         out.planner_status = plan.status;
         out.planner_iterations = plan.axes.iter().map(|a| a.iterations).max().unwrap_or(0);
@@ -715,8 +730,8 @@ impl Catcher {
         match self.phase {
             Phase::Idle | Phase::Fault => {}
             Phase::PreCatch => self.pre_catch(s, dt),
-            Phase::PostCatch => self.post_catch(s, dt),
-            Phase::Hold => {}
+            Phase::PostCatch => self.post_catch(s, &input.wrench, dt),
+            Phase::Hold => self.level(s, &input.wrench, dt),
         }
         self.follow_in_null_space(dt);
     }

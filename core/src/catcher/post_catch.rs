@@ -1,10 +1,10 @@
 //! PostCatch: entering it at the contact trigger, following the KMP with a time scaling, and
-//! the transition to Hold.
+//! the transition to Hold; the Hold tick.
 
 use nalgebra::Vector3;
 
 use crate::learn::{HumanVariableStiffness, kmp};
-use crate::types::{Pose, RobotState};
+use crate::types::{Pose, RobotState, Wrench};
 
 use super::{Catcher, Contact, Method, Phase};
 
@@ -41,11 +41,12 @@ impl Catcher {
             Method::FpIc => self.initial,
             _ => Pose::new(position, self.initial.orientation),
         };
+        self.leveller = super::level::Leveller::new(&self.initial.orientation);
     }
 
     /// One PostCatch tick: follow the KMP at the time-scaling rate (catcher module docs), take the HVS
     /// stiffness (`VmVic`), and enter Hold once the EE has been slow for `hold_time`.
-    pub(super) fn post_catch(&mut self, s: &RobotState, dt: f64) {
+    pub(super) fn post_catch(&mut self, s: &RobotState, wrench: &Wrench, dt: f64) {
         let Some(contact) = self.contact else {
             return;
         };
@@ -80,6 +81,7 @@ impl Catcher {
                 }
             }
         }
+        self.level(s, wrench, dt);
         let speed = s.ee_twist().linear.norm();
         if speed < self.config.hold_speed {
             let since = *self.slow_since.get_or_insert(s.time);
@@ -90,6 +92,24 @@ impl Catcher {
         } else {
             self.slow_since = None;
         }
+    }
+
+    /// After contact (PostCatch and Hold), with levelling on: the desired orientation steers the
+    /// plate to keep the object on it ([`super::level`]); Hold keeps the desired position.
+    pub(super) fn level(&mut self, s: &RobotState, wrench: &Wrench, dt: f64) {
+        let config = self.config.level;
+        if !config.enabled {
+            return;
+        }
+        let weight = self.config.object.object_mass * super::STANDARD_GRAVITY;
+        self.desired.orientation = self.leveller.update(
+            &config,
+            s,
+            wrench,
+            weight,
+            self.config.rotational_stiffness,
+            dt,
+        );
     }
 
     /// The post-catch time-scaling rate for the KMP velocity `v` at the current phase (catcher
