@@ -291,6 +291,18 @@ fn bad_config_and_model_files_are_refused_by_name() {
         &["sim", "--config", range.to_str().unwrap()],
         &["range.toml", "joint_speed_fraction"],
     );
+    let tilt = dir.join("tilt.toml");
+    std::fs::write(&tilt, "[level]\nmax_tilt = 2.0\n").unwrap();
+    refused(
+        &["sim", "--config", tilt.to_str().unwrap()],
+        &["tilt.toml", "catcher.level.max_tilt"],
+    );
+    let level_typo = dir.join("level.toml");
+    std::fs::write(&level_typo, "[level]\nfrequncy = 1.0\n").unwrap();
+    refused(
+        &["sim", "--config", level_typo.to_str().unwrap()],
+        &["level.toml", "frequncy"],
+    );
     let model = dir.join("model.json");
     std::fs::write(&model, "{ \"format\": ").unwrap();
     refused(
