@@ -69,14 +69,17 @@ impl JointBounds {
 
     /// Bounds for a motion that shares the joints with others taking `usage` (either sign) and
     /// is followed by a joint-velocity `jump` (an impact) that must also fit: a joint loses
-    /// |usage| on both sides, and the jump's size on the side it pushes towards. No bound is cut
-    /// below `floor` (0–1) of its size in `self`, so a forecast never freezes the arm.
-    pub fn tightened(&self, usage: &Vector7, jump: &Vector7, floor: f64) -> Self {
+    /// |usage| on both sides, the jump's size on the side it pushes towards and `rebound` (0–1)
+    /// of it on the other (an elastic joint's link swings back past its motor after the jump).
+    /// No bound is cut below `floor` (0–1) of its size in `self`, so a forecast never freezes
+    /// the arm.
+    pub fn tightened(&self, usage: &Vector7, jump: &Vector7, rebound: f64, floor: f64) -> Self {
         let mut b = *self;
         for i in 0..JOINTS {
             let (u, d) = (libm::fabs(usage[i]), jump[i]);
-            b.upper[i] = (self.upper[i] - u - d.max(0.0)).max(floor * self.upper[i]);
-            b.lower[i] = (self.lower[i] + u - d.min(0.0)).min(floor * self.lower[i]);
+            let (up, down) = (d.max(0.0), -d.min(0.0));
+            b.upper[i] = (self.upper[i] - u - up - rebound * down).max(floor * self.upper[i]);
+            b.lower[i] = (self.lower[i] + u + down + rebound * up).min(floor * self.lower[i]);
         }
         b
     }
@@ -313,6 +316,9 @@ pub fn resolve(jacobian: &Matrix6x7, twist: &Vector6, limit: &[f64; JOINTS]) -> 
     Redundancy::new(jacobian)?.resolve(twist, limit)
 }
 
+/// The default [`PlanBoundsConfig::impact_rebound`].
+const REBOUND: f64 = 0.5;
+
 /// How the joint limits are shared among the six planned axes (see [`plan_bounds`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanBoundsConfig {
@@ -331,6 +337,10 @@ pub struct PlanBoundsConfig {
     /// No joint bound is cut below this fraction of itself by the reservations and the impact
     /// jump (0–1).
     pub floor: f64,
+    /// Fraction (0–1) of the impact's joint-velocity jump also kept free on the side opposite
+    /// to it: after the jump an elastic joint's link swings back past its motor, by about the
+    /// jump's size less the joint's damping.
+    pub impact_rebound: f64,
 }
 
 impl Default for PlanBoundsConfig {
@@ -346,6 +356,7 @@ impl Default for PlanBoundsConfig {
             angular_speed: 0.3,
             angular_acceleration: 3.0,
             floor: 0.2,
+            impact_rebound: REBOUND,
         }
     }
 }
@@ -377,6 +388,7 @@ impl PlanBoundsConfig {
             self.angular_acceleration,
         )?;
         in_range("plan_bounds.floor", self.floor, 1e-3, 1.0)?;
+        in_range("plan_bounds.impact_rebound", self.impact_rebound, 0.0, 1.0)?;
         Ok(())
     }
 }
@@ -483,13 +495,15 @@ pub fn vertical_bounds(
 ) -> Option<(f64, f64)> {
     let down = Vector6::new(0.0, 0.0, -1.0, 0.0, 0.0, 0.0);
     let floor = config.floor;
-    let speed =
-        speed_limits
-            .scaled(config.joint_speed_fraction)
-            .tightened(used_velocity, jump, floor);
+    let speed = speed_limits.scaled(config.joint_speed_fraction).tightened(
+        used_velocity,
+        jump,
+        config.impact_rebound,
+        floor,
+    );
     let acceleration = acceleration_limits
         .scaled(config.joint_acceleration_fraction)
-        .tightened(used_acceleration, &Vector7::zeros(), floor);
+        .tightened(used_acceleration, &Vector7::zeros(), 0.0, floor);
     let v = arm.capacity(&down, &speed)?;
     let a = arm.capacity(&down, &acceleration)?;
     Some((v.rate, a.rate))
@@ -589,6 +603,7 @@ mod tests {
             let b = JointBounds::symmetric(&limits(), 0.8).tightened(
                 &Vector7::repeat(0.1),
                 &Vector7::from_fn(|i, _| 0.3 * (i as f64 - 3.0)),
+                0.5,
                 0.2,
             );
             let c = capacity(&j, &d, &b).unwrap();
@@ -724,11 +739,15 @@ mod tests {
     fn a_jump_takes_its_room_from_the_side_it_pushes() {
         let b = JointBounds::symmetric(&limits(), 1.0);
         let jump = Vector7::from([0.5, -0.5, 0.0, 3.0, 0.0, 0.0, 0.0]);
-        let t = b.tightened(&Vector7::zeros(), &jump, 0.2);
+        let t = b.tightened(&Vector7::zeros(), &jump, 0.0, 0.2);
         assert!((t.upper[0] - 1.675).abs() < 1e-12 && t.lower[0] == -2.175);
         assert!((t.lower[1] + 1.675).abs() < 1e-12 && t.upper[1] == 2.175);
         assert!((t.upper[3] - 0.2 * 2.175).abs() < 1e-12, "floored");
-        let u = b.tightened(&Vector7::repeat(-0.175), &Vector7::zeros(), 0.0);
+        // A rebound of 0.4 takes 0.4 of the jump from the other side as well.
+        let r = b.tightened(&Vector7::zeros(), &jump, 0.4, 0.2);
+        assert!((r.upper[0] - 1.675).abs() < 1e-12 && (r.lower[0] + 1.975).abs() < 1e-12);
+        assert!((r.lower[1] + 1.675).abs() < 1e-12 && (r.upper[1] - 1.975).abs() < 1e-12);
+        let u = b.tightened(&Vector7::repeat(-0.175), &Vector7::zeros(), 0.0, 0.0);
         assert!((u.upper[0] - 2.0).abs() < 1e-12 && (u.lower[0] + 2.0).abs() < 1e-12);
     }
 }

@@ -11,6 +11,7 @@
 //! pre_catch_stiffness = 750.0     # N/m
 //! rotational_stiffness = 110.0    # Nm/rad
 //! joint_speed_fraction = 0.75     # of the joint velocity limits, impact jump included
+//! impact_rebound = 0.5             # of the impact jump also kept free on its other side
 //! kmp_lateral = false
 //!
 //! [planner]
@@ -197,6 +198,7 @@ struct CatcherSection {
     object_max_age: Option<f64>,
     joint_speed_fraction: Option<f64>,
     joint_acceleration_fraction: Option<f64>,
+    impact_rebound: Option<f64>,
     lateral_speed: Option<f64>,
     lateral_acceleration: Option<f64>,
     angular_speed: Option<f64>,
@@ -291,6 +293,7 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
         &mut b.joint_acceleration_fraction,
         k.joint_acceleration_fraction,
     );
+    set(&mut b.impact_rebound, k.impact_rebound);
     set(&mut b.lateral_speed, k.lateral_speed);
     set(&mut b.lateral_acceleration, k.lateral_acceleration);
     set(&mut b.angular_speed, k.angular_speed);

@@ -18,7 +18,8 @@ impl Catcher {
     }
 
     /// [`Self::joint_speed_scale`] such that a joint-velocity jump `jump` (rad/s) added to the
-    /// scaled motion stays within the bound too: a joint the jump speeds up keeps |jump_i| free
+    /// scaled motion stays within the bound too: a joint keeps |jump_i| free on the side the
+    /// jump pushes and [`crate::capacity::PlanBoundsConfig::impact_rebound`] of it on the other
     /// (down to [`crate::capacity::PlanBoundsConfig::floor`] of the bound).
     pub(super) fn joint_speed_scale_with(&self, twist: &[f64; 6], jump: &Vector7) -> f64 {
         let v = Vector6::from_row_slice(twist);
@@ -31,7 +32,7 @@ impl Catcher {
             .joint_limits
             .0
             .scaled(cfg.joint_speed_fraction)
-            .tightened(&Vector7::zeros(), jump, cfg.floor);
+            .tightened(&Vector7::zeros(), jump, cfg.impact_rebound, cfg.floor);
         match self
             .redundancy
             .and_then(|r| r.capacity(&(v / size), &bounds))
