@@ -78,6 +78,24 @@ mod zero_copy {
     );
 }
 
+/// The names of the services (publish-subscribe and event alike, each once) that exist under
+/// `prefix`: empty once every process that used them has ended and dead nodes were cleaned up.
+pub fn services_under(prefix: &str) -> Result<Vec<String>, IpcError> {
+    use iceoryx2::service::Service as _;
+    let mut names = Vec::new();
+    let below = format!("{prefix}/");
+    ipc::Service::list(iceoryx2::config::Config::global_config(), |service| {
+        let name = service.static_details.name().to_string();
+        if name.starts_with(&below) && !names.contains(&name) {
+            names.push(name);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| failed(format!("list the services under {prefix}"))(&e))?;
+    names.sort();
+    Ok(names)
+}
+
 /// The service name prefix of the production channels.
 pub const DEFAULT_PREFIX: &str = "softcatch";
 
@@ -217,6 +235,12 @@ impl Channels {
         })
     }
 
+    /// Removes the resources of nodes whose process died since (a subscriber that was killed
+    /// stays connected until then, and publishers keep delivering to it); the nodes removed.
+    pub fn cleanup_dead_nodes(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
+    }
+
     /// The prefix of the service names.
     pub fn prefix(&self) -> &str {
         &self.prefix
@@ -332,6 +356,7 @@ impl<T: Message + ZeroCopySend> Channel<T> {
             inner,
             notifier,
             sequence: 0,
+            undelivered: 0,
         })
     }
 
@@ -363,6 +388,7 @@ pub struct Publisher<T: Message + ZeroCopySend> {
     inner: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
     sequence: u64,
+    undelivered: u64,
 }
 
 impl<T: Message + ZeroCopySend> Publisher<T> {
@@ -381,11 +407,22 @@ impl<T: Message + ZeroCopySend> Publisher<T> {
     pub fn send(&mut self, mut message: T) -> Result<u64, IpcError> {
         let sequence = self.sequence + 1;
         message.header_mut().sequence = sequence;
-        self.inner
+        let recipients = self
+            .inner
             .send_copy(message)
             .map_err(|e| failed("send")(&e))?;
+        if recipients == 0 {
+            self.undelivered += 1;
+        }
         self.sequence = sequence;
         Ok(sequence)
+    }
+
+    /// Messages sent while no subscriber was connected: nobody received them. A subscriber
+    /// whose process died counts as connected until its node is cleaned up
+    /// ([`Channels::cleanup_dead_nodes`]).
+    pub fn undelivered(&self) -> u64 {
+        self.undelivered
     }
 
     /// Wakes the subscribers waiting on this channel. A system call (a datagram per waiting
