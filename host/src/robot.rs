@@ -22,6 +22,11 @@
 //!    has been in its safe hold for `fault_timeout`; a reflex or control exception is reported
 //!    with the robot's reasons.
 //!
+//! Test hook: `SOFTCATCH_TEST_STALL=SECONDS:MILLIS` makes the callback sleep MILLIS ms once,
+//! at SECONDS of loop time — a control loop that stalls and loses packets, for the fault tests
+//! against franka-sim. Refused with `--realtime enforce` (a real robot); otherwise it costs the
+//! callback one branch on an `Option`.
+//!
 //! Times: the core runs on the robot's clock (`RobotState::time`). Sensor stamps are the
 //! host's CLOCK_MONOTONIC; each is mapped to robot time by its age on the host clock at the
 //! tick (`t_sample = t_robot − (now − stamp)`), which stays right when the robot's clock runs
@@ -164,6 +169,50 @@ pub enum EndReason {
     FaultTimeout,
 }
 
+/// The test hook's environment variable (see the module docs).
+pub const TEST_STALL_VAR: &str = "SOFTCATCH_TEST_STALL";
+
+/// A stall the callback makes once (the `SOFTCATCH_TEST_STALL` test hook).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stall {
+    /// Loop time of the stall, s.
+    pub at: f64,
+    /// How long the callback sleeps.
+    pub duration: Duration,
+}
+
+impl Stall {
+    /// Parses `SECONDS:MILLIS`, e.g. `1.0:10`.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let bad = || format!("{TEST_STALL_VAR} must be SECONDS:MILLIS (e.g. 1.0:10), got {text:?}");
+        let (at, ms) = text.split_once(':').ok_or_else(bad)?;
+        let at: f64 = at.trim().parse().map_err(|_| bad())?;
+        let ms: u64 = ms.trim().parse().map_err(|_| bad())?;
+        if !(at.is_finite() && at >= 0.0) || ms == 0 || ms > 10_000 {
+            return Err(bad());
+        }
+        Ok(Self {
+            at,
+            duration: Duration::from_millis(ms),
+        })
+    }
+
+    /// The stall the environment asks for, if any; refused on a real-time (robot) run.
+    fn from_env(realtime: Realtime) -> Result<Option<Self>, RunError> {
+        let Some(text) = std::env::var_os(TEST_STALL_VAR) else {
+            return Ok(None);
+        };
+        let text = text.to_string_lossy();
+        if realtime == Realtime::Enforce {
+            return Err(RunError::Refused(format!(
+                "{TEST_STALL_VAR} is a test hook for simulators (--realtime ignore); \
+                 unset it to drive a robot"
+            )));
+        }
+        Stall::parse(&text).map(Some).map_err(RunError::Refused)
+    }
+}
+
 /// A release trigger older than this when first seen is from before the run and ignored, s.
 const RELEASE_MAX_AGE: f64 = 1.0;
 
@@ -197,6 +246,10 @@ pub struct RunReport {
     pub log_records: (u64, u64),
     /// Records the forwarder published on the controller log channel.
     pub log_published: u64,
+    /// Published records no logger received: sent while no subscriber was connected (a
+    /// logger that was never started or has died; a dead one counts as connected until its
+    /// node is cleaned up, within [`STATUS_PERIOD`], so this is a lower bound of the loss).
+    pub log_undelivered: u64,
     /// Reflexes: the robot's `last_motion_errors` after the motion (empty: none).
     pub reflexes: Vec<&'static str>,
     /// Robot mode after the motion.
@@ -234,6 +287,7 @@ impl RunReport {
             "log_records": self.log_records.0,
             "log_dropped": self.log_records.1,
             "log_published": self.log_published,
+            "log_undelivered": self.log_undelivered,
             "reflexes": self.reflexes,
             "final_mode": self.final_mode,
             "start_error_rad": self.start_error,
@@ -516,6 +570,7 @@ pub fn ensure_ready(robot: &Robot, address: &str, recover: bool) -> Result<(), R
 /// fault timeout. `stop` is set by the caller's signal handler.
 pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunError> {
     let o = &options;
+    let stall = Stall::from_env(o.realtime)?;
     // 2. Channels and a live sensor stream before anything moves.
     let channels = Channels::new(&o.prefix, "softcatch-run").map_err(ipc_err)?;
     let mut io = TickChannels::open(&channels)?;
@@ -550,6 +605,7 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
         .load_model()
         .map_err(refused("load the robot model"))?;
     let mut tick = ControlTick::new(catcher, franka_model, o);
+    tick.stall = stall;
 
     // 4. Thresholds and load.
     let k = &o.robot.collision;
@@ -660,6 +716,7 @@ pub struct ControlTick {
     fault_timeout: f64,
     duration: Option<f64>,
     virtual_drop: Option<VirtualDrop>,
+    stall: Option<Stall>,
     cutoff_frequency: f64,
     clock: MonotonicClock,
     timing: Timing,
@@ -734,6 +791,7 @@ impl ControlTick {
             fault_timeout: o.robot.fault_timeout,
             duration: o.duration,
             virtual_drop: o.virtual_drop,
+            stall: None,
             cutoff_frequency: o.robot.cutoff_frequency,
             clock: MonotonicClock,
             timing: Timing {
@@ -784,6 +842,12 @@ impl ControlTick {
         let t_robot = s.time;
         let loop_time = t_robot - *self.start_time.get_or_insert(t_robot);
         self.last_robot_time = t_robot;
+        if let Some(stall) = self.stall
+            && loop_time >= stall.at
+        {
+            self.stall = None;
+            std::thread::sleep(stall.duration);
+        }
         if period.as_millis() > 1 {
             self.late_ticks += 1;
         }
@@ -924,6 +988,7 @@ impl ControlTick {
             end: self.end,
             log_records: self.logs,
             log_published: 0,
+            log_undelivered: 0,
             reflexes: Vec::new(),
             final_mode: String::new(),
             start_error: 0.0,
@@ -973,7 +1038,7 @@ fn catching_loop(
         other => RunError::Control(franka_err(&other)),
     })?;
     let mut report = tick.report(wall_time);
-    report.log_published = forwarded.map_err(RunError::Channels)?;
+    (report.log_published, report.log_undelivered) = forwarded.map_err(RunError::Channels)?;
     Ok(report)
 }
 
@@ -994,13 +1059,15 @@ pub const STATUS_PERIOD: Duration = Duration::from_millis(100);
 /// queue onto the controller log channel (iceoryx2 allocates a little per sent sample, which
 /// the real-time callback must not) and wakes the readers once per batch, every millisecond,
 /// until `finished` and the queue is empty; it also publishes `health` on the `host_status`
-/// channel every [`STATUS_PERIOD`] and once at the end. Returns the records published.
+/// channel every [`STATUS_PERIOD`] and once at the end. Logging is not real-time critical: a
+/// logger that dies costs its records, not the run. Its node is cleaned up with the status, so
+/// records after that count as undelivered. Returns the records published and undelivered.
 pub fn forward_log(
     mut queue: heapless::spsc::Consumer<'_, ControllerLog>,
     health: &Health,
     prefix: &str,
     finished: &AtomicBool,
-) -> Result<u64, String> {
+) -> Result<(u64, u64), String> {
     let channels = Channels::new(prefix, "softcatch-run-log").map_err(|e| e.to_string())?;
     let mut publisher = channels
         .controller_log()
@@ -1018,6 +1085,7 @@ pub fn forward_log(
             status
                 .publish(health.status(clock.now_ns()))
                 .map_err(|e| e.to_string())?;
+            channels.cleanup_dead_nodes();
             last_status = Some(Instant::now());
         }
         let done = finished.load(Ordering::Acquire);
@@ -1034,7 +1102,7 @@ pub fn forward_log(
             status
                 .publish(health.status(clock.now_ns()))
                 .map_err(|e| e.to_string())?;
-            return Ok(published);
+            return Ok((published, publisher.undelivered()));
         }
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -1263,7 +1331,7 @@ mod tests {
                 std::thread::sleep(Duration::from_millis(20));
             }
             finished.store(true, Ordering::Release);
-            assert_eq!(forwarder.join().unwrap(), Ok(500));
+            assert_eq!(forwarder.join().unwrap(), Ok((500, 0)));
             assert_eq!(received, 500);
             assert_eq!(logs.lost(), 0);
             let s = status.expect("a host status");
@@ -1280,6 +1348,20 @@ mod tests {
             );
             assert_eq!(s.pid, std::process::id());
         });
+    }
+
+    #[test]
+    fn the_stall_hook_parses_seconds_and_millis() {
+        assert_eq!(
+            Stall::parse("1.5:10"),
+            Ok(Stall {
+                at: 1.5,
+                duration: Duration::from_millis(10)
+            })
+        );
+        for bad in ["", "1.5", "1.5:0", "-1:10", "x:10", "1:ten", "1:20000"] {
+            assert!(Stall::parse(bad).is_err(), "{bad:?}");
+        }
     }
 
     #[test]
