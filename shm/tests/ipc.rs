@@ -230,6 +230,34 @@ fn a_second_publisher_is_refused() {
     assert!(second.is_err(), "a second publisher was admitted");
 }
 
+/// Messages nobody received are counted, and a prefix's services are gone with its ports.
+#[test]
+fn undelivered_messages_are_counted_and_services_are_freed() {
+    ipc::init_logging();
+    let prefix = unique_test_prefix();
+    {
+        let channels = Channels::new(&prefix, "undelivered-test").expect("node");
+        let log = channels.controller_log().expect("log channel");
+        let mut publisher = log.publisher().expect("publisher");
+        publisher.send(tm::controller_log(1)).expect("send");
+        assert_eq!(publisher.undelivered(), 1, "no subscriber yet");
+        let subscriber = log.subscriber().expect("subscriber");
+        publisher.send(tm::controller_log(2)).expect("send");
+        assert_eq!(publisher.undelivered(), 1, "the subscriber got it");
+        drop(subscriber);
+        publisher.send(tm::controller_log(3)).expect("send");
+        assert_eq!(publisher.undelivered(), 2, "the subscriber is gone");
+        assert_eq!(
+            ipc::services_under(&prefix).expect("list"),
+            [format!("{prefix}/controller_log")]
+        );
+    }
+    assert_eq!(
+        ipc::services_under(&prefix).expect("list"),
+        Vec::<String>::new()
+    );
+}
+
 #[test]
 fn a_full_subscriber_loses_the_oldest_and_counts_the_gap() {
     ipc::init_logging();
