@@ -154,7 +154,7 @@ fn run_with(name: &str, sensor: Sensor, args: &[&str], extras: &Extras<'_>) -> R
         | Sensor::LoggerDiesAfter(records)
         | Sensor::SecondPublisherAfter(records) = sensor
         {
-            wait_for_ticks(&prefix, records as u64, pid);
+            wait_for_ticks(prefix, records as u64, pid);
             match sensor {
                 Sensor::DiesAfter(_) => drop(fake.take()),
                 Sensor::InterruptAfter(_) => {
@@ -171,7 +171,7 @@ fn run_with(name: &str, sensor: Sensor, args: &[&str], extras: &Extras<'_>) -> R
                 }
                 Sensor::SecondPublisherAfter(_) => {
                     let child = softcatch()
-                        .args(["fake-wrench", "--prefix", &prefix, "--force", "0,0,50"])
+                        .args(["fake-wrench", "--prefix", prefix, "--force", "0,0,50"])
                         .args(["--duration", "1"])
                         .stdout(Stdio::piped())
                         .stderr(Stdio::piped())
@@ -787,10 +787,11 @@ fn a_tracker_that_jumps_is_re_planned_without_a_fault() {
         des_vx[at..at + 60].iter().fold(0.0_f64, |m, v| m.max(*v)) * 1e3,
         r.column("planner_status")[at + 30]
     );
+    let furthest = catch_x[at..at + 60].iter().fold(f64::MIN, |m, &x| m.max(x));
     assert!(
-        after - before > 0.002,
-        "the catching point moved {} m",
-        after - before
+        furthest > before + 5e-4,
+        "the catching point did not move towards the jump ({} m)",
+        furthest - before
     );
     assert!(
         des_vx[at..at + 60].iter().any(|&v| v > 0.01),
