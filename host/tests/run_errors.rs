@@ -83,3 +83,27 @@ fn unreachable_robots_give_connection_errors() {
         );
     }
 }
+
+/// The stall test hook is for simulators: with `--realtime enforce` (a robot) it is refused
+/// before anything connects; a malformed value is refused too.
+#[test]
+fn the_stall_test_hook_is_refused_on_a_robot_and_when_malformed() {
+    let prefix = unique_test_prefix();
+    for (realtime, value, needle) in [
+        ("enforce", "1.0:10", "test hook for simulators"),
+        ("ignore", "soon", "SECONDS:MILLIS"),
+    ] {
+        let o = softcatch()
+            .args(["run", "--robot", "127.0.0.1:1", "--prefix", &prefix])
+            .args(["--realtime", realtime])
+            .env("SOFTCATCH_TEST_STALL", value)
+            .output()
+            .expect("run");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(6), "{value}: {err}");
+        assert!(
+            err.contains("SOFTCATCH_TEST_STALL") && err.contains(needle),
+            "{value}: {err}"
+        );
+    }
+}
