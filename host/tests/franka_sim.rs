@@ -866,7 +866,8 @@ fn a_logger_killed_mid_run_costs_its_records_not_the_run() {
     assert_eq!(r.report["fault"], serde_json::Value::Null);
     assert_eq!(r.report["end"], "Duration");
     let ticks = r.report["ticks"].as_u64().unwrap();
-    assert!(ticks >= 3000, "{ticks} ticks");
+    let robot_time = r.report["robot_time_s"].as_f64().unwrap();
+    assert!(robot_time >= 3.0, "controlled for {robot_time} s");
     assert_eq!(r.report["log_records"].as_u64(), Some(ticks));
     assert_eq!(r.report["log_dropped"].as_u64(), Some(0));
     assert_eq!(r.report["log_published"].as_u64(), Some(ticks));
