@@ -805,18 +805,23 @@ fn a_tracker_that_jumps_is_re_planned_without_a_fault() {
     );
     let status = r.column("planner_status")[at + 30];
     assert!(status == 1.0 || status == 2.0, "planner status {status}");
-    // Continuous: the desired position moves by less than a millimetre a tick.
+    // Continuous: the desired position moves at under 2 m/s between ticks (0.8 m/s measured;
+    // ticks after lost cycles are further apart); the 5 cm jump passed on as a step would be
+    // 50 m/s.
     let des = r.xyz("des_");
-    let step = des
+    let time = r.column("time");
+    let speed = des
         .windows(2)
-        .map(|w| {
-            ((w[1][0] - w[0][0]).powi(2)
+        .zip(time.windows(2))
+        .map(|(w, t)| {
+            let step = ((w[1][0] - w[0][0]).powi(2)
                 + (w[1][1] - w[0][1]).powi(2)
                 + (w[1][2] - w[0][2]).powi(2))
-            .sqrt()
+            .sqrt();
+            step / (t[1] - t[0]).max(1e-3)
         })
         .fold(0.0, f64::max);
-    assert!(step < 0.001, "the desired position stepped {step} m");
+    assert!(speed < 2.0, "the desired position moved at {speed} m/s");
     r.assert_torque_within_limits();
 }
 
