@@ -283,7 +283,8 @@ fn run_robot(a: &RunArgs) -> ExitCode {
             }
             if let Some(f) = report.fault {
                 eprintln!(
-                    "softcatch run: the controller faulted ({f:?}) and held the arm until the                      motion was finished"
+                    "softcatch run: the controller faulted ({f:?}) and held the arm until the \
+                     motion was finished"
                 );
             }
             if !report.reflexes.is_empty() {
