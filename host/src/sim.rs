@@ -15,7 +15,14 @@
 //!
 //! What a run reports — the outcome in words, the table, the JSON — is [`report`]'s, shared
 //! with `sim --ipc`.
+//!
+//! A scenario may carry [`Disturbances`]: what differs between the world and what the
+//! controller is told or sees (model mismatch, friction, sensor drift and latency, a late or
+//! misplaced release trigger, lost object frames). Their default is none, and a scenario
+//! without them runs exactly as before. `softcatch campaign` draws them; [`replay`] writes and
+//! reads a scenario so that one run can be repeated alone.
 
+pub mod replay;
 pub mod report;
 
 use std::fmt::Write as _;
@@ -23,6 +30,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 use softcatch_core::catcher::{
     Catcher, CatcherConfig, CatcherError, Method, ObjectObservation, Phase, TickInput, TickOutput,
 };
@@ -31,8 +39,11 @@ use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_fixtures::ball::BallPreset;
 use softcatch_fixtures::joints::JointModel;
 use softcatch_fixtures::metrics::{self, Metrics, MetricsConfig, Sample};
+use softcatch_fixtures::panda::ModelScale;
+use softcatch_fixtures::plant::JointFriction;
 use softcatch_fixtures::sensor::NetFtFilter;
-use softcatch_fixtures::{Plant, PlantConfig, RunStatus};
+use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
+use softcatch_core::Wrench;
 
 pub use self::report::{
     ControllerReport, IpcFigures, Outcome, PlantEnd, PlantReport, Report, outcome,
@@ -75,6 +86,111 @@ pub struct Scenario {
     pub seed: u64,
     /// Simulated time, s. Default 2.
     pub duration: f64,
+    /// What differs between the world and what the controller is told or sees. Default none.
+    pub disturbances: Disturbances,
+}
+
+/// Joint friction of the plant at `friction = 1` ([`Disturbances::friction`]): smoothed
+/// Coulomb only, per joint about half the amplitude φ₁ of the sigmoid friction Gaz et al.
+/// (RA-L 2019) identified on a Panda (φ₁ ≈ 0.3–1.3 Nm, so ±0.15–0.65 Nm at speed), rounded;
+/// smoothing velocity 0.1 rad/s, of the order of their 1/φ₂. No viscous term: theirs has none.
+pub const NOMINAL_FRICTION: JointFriction = JointFriction {
+    viscous: [0.0; 7],
+    coulomb: [0.3, 0.4, 0.3, 0.6, 0.4, 0.15, 0.3],
+    smoothing_velocity: 0.1,
+};
+
+/// What differs between the world and what the controller is told or sees, as realised
+/// values (a campaign draws them; a replay file stores them). [`Default`] is none of them: a
+/// scenario with the default runs exactly as one without.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Disturbances {
+    /// The plate mass the controller is told, as a multiple of the plant's. Default 1.
+    pub plate_mass_told: f64,
+    /// The plant's link and tool masses as a multiple of the robot's model. Default 1.
+    pub plant_mass_scale: f64,
+    /// The plant's link and tool inertias as a multiple of the robot's model. Default 1.
+    pub plant_inertia_scale: f64,
+    /// Joint friction as a multiple of [`NOMINAL_FRICTION`]; 0 (default): frictionless, the
+    /// fixture's default.
+    pub friction: f64,
+    /// Drift of the F/T force offset after the tare, sensor frame, N/s. Default 0.
+    pub ft_bias_drift: [f64; 3],
+    /// The F/T sample reaches the controller this many ticks late, with its own stamp.
+    /// Default 0.
+    pub ft_latency_ticks: u32,
+    /// The release trigger's time minus the true release time (t = 0), s. Default 0.
+    pub release_time_error: f64,
+    /// The release trigger's position minus the true release point, m. Default 0.
+    pub release_position_error: [f64; 3],
+    /// Probability that a PreCatch tick gets no object information (a lost camera frame),
+    /// decided per tick from the scenario's seed. Default 0.
+    pub object_dropout: f64,
+}
+
+impl Default for Disturbances {
+    fn default() -> Self {
+        Self {
+            plate_mass_told: 1.0,
+            plant_mass_scale: 1.0,
+            plant_inertia_scale: 1.0,
+            friction: 0.0,
+            ft_bias_drift: [0.0; 3],
+            ft_latency_ticks: 0,
+            release_time_error: 0.0,
+            release_position_error: [0.0; 3],
+            object_dropout: 0.0,
+        }
+    }
+}
+
+impl Disturbances {
+    /// Checks the ranges; the error names the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        check("plate_mass_told", self.plate_mass_told, 0.1, 10.0)?;
+        check("plant_mass_scale", self.plant_mass_scale, 0.1, 10.0)?;
+        check("plant_inertia_scale", self.plant_inertia_scale, 0.1, 10.0)?;
+        check("friction", self.friction, 0.0, 100.0)?;
+        for d in self.ft_bias_drift {
+            check("ft_bias_drift", d, -100.0, 100.0)?;
+        }
+        check(
+            "ft_latency_ticks",
+            f64::from(self.ft_latency_ticks),
+            0.0,
+            f64::from(FT_LATENCY_MAX_TICKS),
+        )?;
+        check("release_time_error", self.release_time_error, -1.0, 1.0)?;
+        for e in self.release_position_error {
+            check("release_position_error", e, -0.5, 0.5)?;
+        }
+        check("object_dropout", self.object_dropout, 0.0, 1.0)?;
+        Ok(())
+    }
+
+    /// Whether tick `tick` of a PreCatch with seed `seed` loses its object information.
+    fn object_lost(&self, seed: u64, tick: u64) -> bool {
+        self.object_dropout > 0.0
+            && unit(splitmix64(seed ^ 0x0b5e_55ed_d60f_u64.wrapping_add(tick))) < self.object_dropout
+    }
+}
+
+/// Largest F/T latency a scenario may ask for, ticks.
+pub const FT_LATENCY_MAX_TICKS: u32 = 16;
+
+/// SplitMix64 (Steele, Lea and Flood, OOPSLA 2014): a counter-based mix, so the value for any
+/// counter is known without drawing the ones before it.
+pub fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The top 53 bits of `x` as a uniform number in [0, 1).
+pub fn unit(x: u64) -> f64 {
+    (x >> 11) as f64 / (1u64 << 53) as f64
 }
 
 impl Default for Scenario {
@@ -95,6 +211,7 @@ impl Default for Scenario {
             noise: p.sensor.force_noise,
             seed: 0,
             duration: 2.0,
+            disturbances: Disturbances::default(),
         }
     }
 }
@@ -193,6 +310,10 @@ pub struct SimRun {
     pub plant: PlantReport,
     /// What the catcher did: final phase, fault, plan, contact and hold times.
     pub controller: ControllerReport,
+    /// The ball's speed relative to the plate at the end, m/s (ground truth).
+    pub end_slip_speed: f64,
+    /// How the ball last left the plate, if it did.
+    pub departure: Option<Departure>,
     /// Wall time of the simulation loop, s.
     pub wall_time: f64,
 }
@@ -231,7 +352,7 @@ impl Scenario {
         check("noise", self.noise, 0.0, 100.0)?;
         check("duration", self.duration, 0.1, 60.0)?;
         check("joint-stiffness", self.joint_stiffness_scale(), 0.01, 100.0)?;
-        Ok(())
+        self.disturbances.validate()
     }
 
     /// The elastic joints' largest stiffness as a multiple of the default (1 for rigid ones).
@@ -267,6 +388,17 @@ impl Scenario {
         // Stiffer joints ring faster: the physics step shrinks with √K, 10 kHz at the default.
         p.substeps = (10.0 * self.joint_stiffness_scale().max(1.0).sqrt()).ceil() as u32;
         p.sensor.force_noise = self.noise;
+        let d = &self.disturbances;
+        p.plant_scale = ModelScale {
+            mass: d.plant_mass_scale,
+            inertia: d.plant_inertia_scale,
+        };
+        if d.friction > 0.0 {
+            p.friction = JointFriction {
+                coulomb: NOMINAL_FRICTION.coulomb.map(|c| c * d.friction),
+                ..NOMINAL_FRICTION
+            };
+        }
         let model =
             softcatch_fixtures::panda::ArmModel::panda(&p.tool.load(), &p.tool.ee_in_flange());
         let plate = model.kinematics(&p.q0).ee.translation.vector;
@@ -286,7 +418,7 @@ impl Scenario {
         c.planner.object_radius = self.ball_radius;
         let plate = plant.tool.contact_config();
         c.contact = ContactConfig {
-            plate_mass: plate.plate_mass,
+            plate_mass: plate.plate_mass * self.disturbances.plate_mass_told,
             plate_com: plate.plate_com,
             ..config.contact
         };
@@ -313,61 +445,123 @@ pub fn build_catcher(
     ))
 }
 
-/// Runs one catch. `model` may be `None` for `FpIc`.
+/// Runs one catch with its per-tick log. `model` may be `None` for `FpIc`.
 pub fn simulate(
     scenario: &Scenario,
     config: &CatcherConfig,
     model: Option<Model>,
 ) -> Result<SimRun, SimError> {
+    simulate_with(scenario, config, model, true)
+}
+
+/// The F/T samples of the last ticks, so that one can reach the controller late.
+#[derive(Debug, Clone, Copy)]
+struct WrenchDelay {
+    /// Samples and their stamps, a ring indexed by tick.
+    ring: [(Wrench, f64); FT_LATENCY_MAX_TICKS as usize + 1],
+    latency: usize,
+    tick: usize,
+}
+
+impl WrenchDelay {
+    fn new(latency: u32, first: &Observation) -> Self {
+        Self {
+            ring: [(first.wrench, first.robot.time); FT_LATENCY_MAX_TICKS as usize + 1],
+            latency: latency as usize,
+            tick: 0,
+        }
+    }
+
+    /// Stores this tick's sample and returns the one `latency` ticks old (the oldest there is
+    /// at the start).
+    fn push(&mut self, obs: &Observation) -> (Wrench, f64) {
+        let n = self.ring.len();
+        self.ring[self.tick % n] = (obs.wrench, obs.robot.time);
+        let old = self.tick.saturating_sub(self.latency);
+        self.tick += 1;
+        self.ring[old % n]
+    }
+}
+
+/// Runs one catch; `log`: keep the per-tick log ([`SimRun::rows`], empty otherwise — a
+/// campaign needs only the metrics and the ending).
+pub fn simulate_with(
+    scenario: &Scenario,
+    config: &CatcherConfig,
+    model: Option<Model>,
+    log: bool,
+) -> Result<SimRun, SimError> {
     let plant_config = scenario.plant_config()?;
     let mut catcher = build_catcher(scenario, config, &plant_config, model)?;
     let mut plant =
         Plant::new(plant_config).map_err(|e| SimError::Scenario(format!("fixture: {e}")))?;
-    let trigger = ObjectObservation::released(plant_config.ball0.position, 0.0)
-        .map_err(|e| SimError::Scenario(format!("release: {e}")))?;
+    let d = scenario.disturbances;
+    let trigger = ObjectObservation::released(
+        plant_config.ball0.position + Vector3::from(d.release_position_error),
+        d.release_time_error,
+    )
+    .map_err(|e| SimError::Scenario(format!("release: {e}")))?;
     let ticks = (scenario.duration / softcatch_core::limits::CONTROL_PERIOD).round() as usize;
-    let mut rows = Vec::with_capacity(ticks);
+    let mut rows = Vec::with_capacity(if log { ticks } else { 0 });
     let mut samples = Vec::with_capacity(ticks + 1);
     let mut out = TickOutput::default();
     let mut controller = ControllerReport::default();
     let start = Instant::now();
     let mut obs = *plant.observation();
     samples.push(Sample::from_observation(&obs));
-    for _ in 0..ticks {
+    let mut delay = WrenchDelay::new(d.ft_latency_ticks, &obs);
+    let drift = Vector3::from(d.ft_bias_drift);
+    let half_side = 0.5 * plant_config.tool.plate_side;
+    let mut departure = None;
+    for tick in 0..ticks {
         let in_flight = matches!(catcher.phase(), Phase::Idle | Phase::PreCatch);
-        let object = if in_flight {
+        let lost = catcher.phase() == Phase::PreCatch && d.object_lost(scenario.seed, tick as u64);
+        let object = if in_flight && !lost {
             trigger.at(obs.robot.time)
         } else {
             None
         };
+        let (mut wrench, wrench_time) = delay.push(&obs);
+        if drift != Vector3::zeros() {
+            wrench.force += drift * wrench_time;
+        }
         let input = TickInput {
             robot: obs.robot,
-            wrench: obs.wrench,
-            wrench_time: obs.robot.time,
+            wrench,
+            wrench_time,
             object,
         };
         let status = catcher.step(&input, &mut out);
         controller.record(obs.robot.time, in_flight, status, &out);
-        let t = &obs.truth;
-        let k = out.stiffness;
-        rows.push(Row {
-            time: obs.robot.time,
-            phase: out.phase,
-            ee_position: t.ee_pose.position,
-            ee_velocity: t.ee_twist.linear,
-            desired_position: out.desired_pose.position,
-            desired_velocity: out.desired_twist.linear,
-            stiffness: Vector3::new(k[(0, 0)], k[(1, 1)], k[(2, 2)]),
-            force: obs.wrench.force,
-            torque: obs.wrench.torque,
-            tau: out.torque.into(),
-            tau_j: obs.robot.tau_j.into(),
-            ball_position: t.ball.position,
-            ball_velocity: t.ball.velocity,
-            in_contact: t.in_contact,
-        });
+        if log {
+            let t = &obs.truth;
+            let k = out.stiffness;
+            rows.push(Row {
+                time: obs.robot.time,
+                phase: out.phase,
+                ee_position: t.ee_pose.position,
+                ee_velocity: t.ee_twist.linear,
+                desired_position: out.desired_pose.position,
+                desired_velocity: out.desired_twist.linear,
+                stiffness: Vector3::new(k[(0, 0)], k[(1, 1)], k[(2, 2)]),
+                force: wrench.force,
+                torque: wrench.torque,
+                tau: out.torque.into(),
+                tau_j: obs.robot.tau_j.into(),
+                ball_position: t.ball.position,
+                ball_velocity: t.ball.velocity,
+                in_contact: t.in_contact,
+            });
+        }
+        let was_in_contact = obs.truth.in_contact;
         obs = *plant.step(Some(&out.torque));
         samples.push(Sample::from_observation(&obs));
+        if was_in_contact && !obs.truth.in_contact {
+            departure = Some(Departure {
+                time: obs.robot.time,
+                over_edge: !over_plate(&obs, half_side),
+            });
+        }
         if obs.status != RunStatus::Running {
             break;
         }
@@ -388,8 +582,35 @@ pub fn simulate(
         metrics,
         run_status: obs.status,
         controller,
+        end_slip_speed: slip_speed(&obs),
+        departure,
         wall_time,
     })
+}
+
+/// Whether the ball's centre is within the plate's square face (in the plate's plane).
+fn over_plate(obs: &Observation, half_side: f64) -> bool {
+    let plate = &obs.truth.ee_pose;
+    let local = plate.orientation.inverse() * (obs.truth.ball.position - plate.position);
+    local.x.abs() <= half_side && local.y.abs() <= half_side
+}
+
+/// The ball's speed relative to the plate point under its centre, m/s (ground truth).
+fn slip_speed(obs: &Observation) -> f64 {
+    let t = &obs.truth;
+    let lever = t.ball.position - t.ee_pose.position;
+    let plate = t.ee_twist.linear + t.ee_twist.angular.cross(&lever);
+    (t.ball.velocity - plate).norm()
+}
+
+/// How the ball last left the plate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Departure {
+    /// First sample without contact, s.
+    pub time: f64,
+    /// Whether its centre was beyond the plate's edge then (it rolled or slid off) rather
+    /// than over the face (it bounced off).
+    pub over_edge: bool,
 }
 
 /// The command-line name of a method.

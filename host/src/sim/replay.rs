@@ -1,0 +1,174 @@
+//! A scenario as a JSON file (`softcatch campaign` writes one per failing run,
+//! `softcatch sim --replay FILE` reruns it alone).
+//!
+//! Every field of [`Scenario`] is stored, disturbances and seed included, so the rerun is the
+//! same run bit for bit: numbers are written as the shortest decimal that reads back to the
+//! same `f64` and read back exactly (serde_json's `float_roundtrip`). The enums are stored by
+//! their command-line names, the elastic joints by their stiffness scale (the only way `sim`
+//! and `campaign` make them). Unknown and missing fields are refused by name.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use softcatch_core::catcher::Method;
+use softcatch_fixtures::ball::BallPreset;
+use softcatch_fixtures::joints::{ElasticJoints, JointModel};
+use softcatch_fixtures::sensor::NetFtFilter;
+
+use super::{Disturbances, Scenario, SimError, method_name};
+
+/// Version of the file layout.
+pub const REPLAY_VERSION: u32 = 1;
+
+/// The file's contents.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReplayFile {
+    version: u32,
+    /// Where the run came from (e.g. the campaign's run id); not used to rerun it.
+    #[serde(default)]
+    origin: String,
+    method: String,
+    height: f64,
+    ball: String,
+    ball_mass: f64,
+    ball_radius: f64,
+    restitution: f64,
+    contact_stiffness: f64,
+    joints: String,
+    joint_stiffness: f64,
+    ft_filter: String,
+    offset_x: f64,
+    offset_y: f64,
+    noise: f64,
+    seed: u64,
+    duration: f64,
+    disturbances: Disturbances,
+}
+
+fn method(name: &str) -> Option<Method> {
+    [Method::FpIc, Method::VmIc, Method::VmVic]
+        .into_iter()
+        .find(|m| method_name(*m) == name)
+}
+
+/// `scenario` as the JSON text of a replay file; `origin` says where it came from.
+pub fn to_json(scenario: &Scenario, origin: &str) -> String {
+    let s = scenario;
+    let file = ReplayFile {
+        version: REPLAY_VERSION,
+        origin: origin.to_owned(),
+        method: method_name(s.method).to_owned(),
+        height: s.height,
+        ball: s.ball.name().to_owned(),
+        ball_mass: s.ball_mass,
+        ball_radius: s.ball_radius,
+        restitution: s.restitution,
+        contact_stiffness: s.contact_stiffness,
+        joints: s.joints.name().to_owned(),
+        joint_stiffness: s.joint_stiffness_scale(),
+        ft_filter: s.ft_filter.name().to_owned(),
+        offset_x: s.offset_x,
+        offset_y: s.offset_y,
+        noise: s.noise,
+        seed: s.seed,
+        duration: s.duration,
+        disturbances: s.disturbances,
+    };
+    // A struct of numbers, strings and arrays always serialises.
+    serde_json::to_string_pretty(&file).unwrap_or_default()
+}
+
+/// The scenario of the replay file text `text`; the error names the bad field.
+pub fn from_json(text: &str) -> Result<Scenario, SimError> {
+    let bad = |m: String| SimError::Scenario(format!("replay file: {m}"));
+    let f: ReplayFile = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
+    if f.version != REPLAY_VERSION {
+        return Err(bad(format!(
+            "`version` = {} (this build reads {REPLAY_VERSION})",
+            f.version
+        )));
+    }
+    let method = method(&f.method)
+        .ok_or_else(|| bad(format!("`method` = {:?}: fp-ic, vm-ic or vm-vic", f.method)))?;
+    let ball = BallPreset::from_name(&f.ball)
+        .ok_or_else(|| bad(format!("`ball` = {:?}: rubber or soft", f.ball)))?;
+    let joints = match f.joints.as_str() {
+        "rigid" => JointModel::Rigid,
+        "elastic" => JointModel::Elastic(ElasticJoints::default().scaled(f.joint_stiffness)),
+        other => return Err(bad(format!("`joints` = {other:?}: rigid or elastic"))),
+    };
+    let ft_filter = NetFtFilter::from_name(&f.ft_filter)
+        .ok_or_else(|| bad(format!("`ft_filter` = {:?}", f.ft_filter)))?;
+    let scenario = Scenario {
+        method,
+        height: f.height,
+        ball,
+        ball_mass: f.ball_mass,
+        ball_radius: f.ball_radius,
+        restitution: f.restitution,
+        contact_stiffness: f.contact_stiffness,
+        joints,
+        ft_filter,
+        offset_x: f.offset_x,
+        offset_y: f.offset_y,
+        noise: f.noise,
+        seed: f.seed,
+        duration: f.duration,
+        disturbances: f.disturbances,
+    };
+    scenario.validate().map_err(|e| bad(e.to_string()))?;
+    Ok(scenario)
+}
+
+/// Writes `scenario` to `path` as a replay file.
+pub fn write(path: &Path, scenario: &Scenario, origin: &str) -> Result<(), SimError> {
+    std::fs::write(path, to_json(scenario, origin))
+        .map_err(|e| SimError::Output(format!("{}: {e}", path.display())))
+}
+
+/// Reads the replay file at `path`.
+pub fn read(path: &Path) -> Result<Scenario, SimError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| SimError::Scenario(format!("{}: {e}", path.display())))?;
+    from_json(&text).map_err(|e| SimError::Scenario(format!("{}: {e}", path.display())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_disturbed_scenario_reads_back_exactly() {
+        let s = Scenario {
+            height: 0.1 + 0.2,
+            ball_mass: 0.123_456_789_012_345_67,
+            offset_x: -1.0 / 3.0,
+            seed: u64::MAX,
+            disturbances: Disturbances {
+                plate_mass_told: 1.0 / 7.0 + 1.0,
+                ft_bias_drift: [1e-17, -0.0, 3.3],
+                ft_latency_ticks: 3,
+                object_dropout: 0.1,
+                ..Disturbances::default()
+            },
+            ..Scenario::default()
+        }
+        .with_ball(BallPreset::Soft);
+        let back = from_json(&to_json(&s, "test")).unwrap();
+        assert_eq!(back, s);
+        assert_eq!(back.offset_x.to_bits(), s.offset_x.to_bits());
+    }
+
+    #[test]
+    fn a_malformed_file_names_the_field() {
+        let s = to_json(&Scenario::default(), "");
+        let e = from_json(&s.replace("\"height\"", "\"hieght\"")).unwrap_err();
+        assert!(e.to_string().contains("hieght"), "{e}");
+        let e = from_json(&s.replace("\"vm-vic\"", "\"vm-foo\"")).unwrap_err();
+        assert!(e.to_string().contains("`method`"), "{e}");
+        let e = from_json(&s.replace("\"object_dropout\": 0.0", "\"object_dropout\": 2.0"))
+            .unwrap_err();
+        assert!(e.to_string().contains("object_dropout"), "{e}");
+    }
+}
