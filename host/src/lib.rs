@@ -5,6 +5,7 @@
 //! - [`config`]: the controller configuration file (TOML).
 //! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
 //! - [`experiment`]: the paper's study and parameter sweeps over simulated catches.
+//! - [`campaign`]: `softcatch campaign`, a Monte-Carlo reliability campaign on the fixture.
 //! - `logger` (feature `ipc`): `softcatch log`, the controller log channel to CSV.
 //! - `sim_ipc` (feature `ipc`): `softcatch sim --ipc`, the catch through the channels.
 //! - `robot` (feature `robot`): `softcatch run`, the catching loop on a Franka robot (franka-rs).
@@ -13,6 +14,7 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod campaign;
 pub mod cli;
 pub mod config;
 pub mod experiment;

@@ -65,6 +65,10 @@ enum Command {
     /// offset, ball mass and contact parameters, with seeds; a CSV of every run and a summary
     /// per method.
     Sweep(SweepArgs),
+    /// A Monte-Carlo reliability campaign: conditions drawn from documented distributions
+    /// (drop, ball, model mismatch, sensor and trigger errors), each run with every method;
+    /// success rates with Wilson intervals, a failure taxonomy, figures and replay files.
+    Campaign(softcatch_host::campaign::CampaignArgs),
     /// Search the redundant arm's plate-up configurations for the best catching posture (speed
     /// and acceleration capacity down, reflected mass along the normal, impact forecast,
     /// margins, room to travel) and print its figures beside the current default's.
@@ -415,6 +419,10 @@ struct SimArgs {
     /// Controller configuration (TOML; every key optional, see the softcatch_host::config docs).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Rerun the scenario of a replay file (`softcatch campaign` writes them): every scenario
+    /// flag above is taken from the file instead.
+    #[arg(long)]
+    replay: Option<PathBuf>,
     /// Post-catch model file (default: the shipped model learned from fixtures/demos).
     #[arg(long)]
     model: Option<PathBuf>,
@@ -443,6 +451,9 @@ struct SimArgs {
 
 impl SimArgs {
     fn scenario(&self) -> Result<Scenario, Box<dyn std::error::Error>> {
+        if let Some(path) = &self.replay {
+            return Ok(softcatch_host::sim::replay::read(path)?);
+        }
         let file = match &self.config {
             Some(path) => softcatch_host::config::load_ball(path)?,
             None => softcatch_host::config::BallConfig::default(),
@@ -1151,6 +1162,7 @@ fn main() -> ExitCode {
             ),
         ),
         Command::Sweep(args) => failed("sweep", run_sweep(&args)),
+        Command::Campaign(args) => failed("campaign", softcatch_host::campaign::run(&args)),
         Command::Pose(args) => failed("pose", softcatch_host::pose::run(&args).map_err(Into::into)),
         Command::Limits { robot } => {
             print_limits(RobotLimits::for_model(robot.into()));

@@ -107,25 +107,33 @@ pub const NOMINAL_FRICTION: JointFriction = JointFriction {
 #[serde(deny_unknown_fields)]
 pub struct Disturbances {
     /// The plate mass the controller is told, as a multiple of the plant's. Default 1.
+    #[serde(with = "replay::exact")]
     pub plate_mass_told: f64,
     /// The plant's link and tool masses as a multiple of the robot's model. Default 1.
+    #[serde(with = "replay::exact")]
     pub plant_mass_scale: f64,
     /// The plant's link and tool inertias as a multiple of the robot's model. Default 1.
+    #[serde(with = "replay::exact")]
     pub plant_inertia_scale: f64,
     /// Joint friction as a multiple of [`NOMINAL_FRICTION`]; 0 (default): frictionless, the
     /// fixture's default.
+    #[serde(with = "replay::exact")]
     pub friction: f64,
     /// Drift of the F/T force offset after the tare, sensor frame, N/s. Default 0.
+    #[serde(with = "replay::exact::triple")]
     pub ft_bias_drift: [f64; 3],
     /// The F/T sample reaches the controller this many ticks late, with its own stamp.
     /// Default 0.
     pub ft_latency_ticks: u32,
     /// The release trigger's time minus the true release time (t = 0), s. Default 0.
+    #[serde(with = "replay::exact")]
     pub release_time_error: f64,
     /// The release trigger's position minus the true release point, m. Default 0.
+    #[serde(with = "replay::exact::triple")]
     pub release_position_error: [f64; 3],
     /// Probability that a PreCatch tick gets no object information (a lost camera frame),
     /// decided per tick from the scenario's seed. Default 0.
+    #[serde(with = "replay::exact")]
     pub object_dropout: f64,
 }
 
@@ -611,6 +619,13 @@ pub struct Departure {
     /// Whether its centre was beyond the plate's edge then (it rolled or slid off) rather
     /// than over the face (it bounced off).
     pub over_edge: bool,
+}
+
+/// The method called `name` ([`method_name`]'s spelling), if any.
+pub fn method_from_name(name: &str) -> Option<Method> {
+    [Method::FpIc, Method::VmIc, Method::VmVic]
+        .into_iter()
+        .find(|m| method_name(*m) == name)
 }
 
 /// The command-line name of a method.

@@ -2,20 +2,21 @@
 //! `softcatch sim --replay FILE` reruns it alone).
 //!
 //! Every field of [`Scenario`] is stored, disturbances and seed included, so the rerun is the
-//! same run bit for bit: numbers are written as the shortest decimal that reads back to the
-//! same `f64` and read back exactly (serde_json's `float_roundtrip`). The enums are stored by
+//! same run bit for bit: real numbers are written as strings holding the shortest decimal
+//! that reads back to the same `f64` ([`exact`]), because serde_json's default float parser
+//! is only nearly exact (its exact one, `float_roundtrip`, would also change how every model
+//! file in the workspace parses, by an ulp — and every VM run with it). The enums are stored by
 //! their command-line names, the elastic joints by their stiffness scale (the only way `sim`
 //! and `campaign` make them). Unknown and missing fields are refused by name.
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use softcatch_core::catcher::Method;
 use softcatch_fixtures::ball::BallPreset;
 use softcatch_fixtures::joints::{ElasticJoints, JointModel};
 use softcatch_fixtures::sensor::NetFtFilter;
 
-use super::{Disturbances, Scenario, SimError, method_name};
+use super::{Disturbances, Scenario, SimError, method_from_name, method_name};
 
 /// Version of the file layout.
 pub const REPLAY_VERSION: u32 = 1;
@@ -29,27 +30,75 @@ struct ReplayFile {
     #[serde(default)]
     origin: String,
     method: String,
+    #[serde(with = "exact")]
     height: f64,
     ball: String,
+    #[serde(with = "exact")]
     ball_mass: f64,
+    #[serde(with = "exact")]
     ball_radius: f64,
+    #[serde(with = "exact")]
     restitution: f64,
+    #[serde(with = "exact")]
     contact_stiffness: f64,
     joints: String,
+    #[serde(with = "exact")]
     joint_stiffness: f64,
     ft_filter: String,
+    #[serde(with = "exact")]
     offset_x: f64,
+    #[serde(with = "exact")]
     offset_y: f64,
+    #[serde(with = "exact")]
     noise: f64,
     seed: u64,
+    #[serde(with = "exact")]
     duration: f64,
     disturbances: Disturbances,
 }
 
-fn method(name: &str) -> Option<Method> {
-    [Method::FpIc, Method::VmIc, Method::VmVic]
-        .into_iter()
-        .find(|m| method_name(*m) == name)
+/// An `f64` as a string of its shortest round-trip decimal, read back with Rust's exact
+/// parser: the same bits either way.
+pub mod exact {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error as _};
+
+    /// Writes `v` as a string.
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&v.to_string())
+    }
+
+    /// Reads a string written by [`serialize`].
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        let text = String::deserialize(d)?;
+        text.parse()
+            .map_err(|_| D::Error::custom(format!("`{text}` is not a number")))
+    }
+
+    /// The same for three numbers.
+    pub mod triple {
+        use serde::{Deserialize, Deserializer, Serializer, de::Error as _, ser::SerializeTuple};
+
+        /// Writes `v` as three strings.
+        pub fn serialize<S: Serializer>(v: &[f64; 3], s: S) -> Result<S::Ok, S::Error> {
+            let mut t = s.serialize_tuple(3)?;
+            for x in v {
+                t.serialize_element(&x.to_string())?;
+            }
+            t.end()
+        }
+
+        /// Reads three strings written by [`serialize`].
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+            let text = <[String; 3]>::deserialize(d)?;
+            let mut v = [0.0; 3];
+            for (x, t) in v.iter_mut().zip(&text) {
+                *x = t
+                    .parse()
+                    .map_err(|_| D::Error::custom(format!("`{t}` is not a number")))?;
+            }
+            Ok(v)
+        }
+    }
 }
 
 /// `scenario` as the JSON text of a replay file; `origin` says where it came from.
@@ -89,7 +138,7 @@ pub fn from_json(text: &str) -> Result<Scenario, SimError> {
             f.version
         )));
     }
-    let method = method(&f.method)
+    let method = method_from_name(&f.method)
         .ok_or_else(|| bad(format!("`method` = {:?}: fp-ic, vm-ic or vm-vic", f.method)))?;
     let ball = BallPreset::from_name(&f.ball)
         .ok_or_else(|| bad(format!("`ball` = {:?}: rubber or soft", f.ball)))?;
@@ -136,11 +185,14 @@ pub fn read(path: &Path) -> Result<Scenario, SimError> {
 
 #[cfg(test)]
 mod tests {
+    use softcatch_core::catcher::Method;
+
     use super::*;
 
     #[test]
     fn a_disturbed_scenario_reads_back_exactly() {
         let s = Scenario {
+            method: Method::FpIc,
             height: 0.1 + 0.2,
             ball_mass: 0.123_456_789_012_345_67,
             offset_x: -1.0 / 3.0,
@@ -152,9 +204,8 @@ mod tests {
                 object_dropout: 0.1,
                 ..Disturbances::default()
             },
-            ..Scenario::default()
-        }
-        .with_ball(BallPreset::Soft);
+            ..Scenario::default().with_ball(BallPreset::Soft)
+        };
         let back = from_json(&to_json(&s, "test")).unwrap();
         assert_eq!(back, s);
         assert_eq!(back.offset_x.to_bits(), s.offset_x.to_bits());
@@ -167,7 +218,7 @@ mod tests {
         assert!(e.to_string().contains("hieght"), "{e}");
         let e = from_json(&s.replace("\"vm-vic\"", "\"vm-foo\"")).unwrap_err();
         assert!(e.to_string().contains("`method`"), "{e}");
-        let e = from_json(&s.replace("\"object_dropout\": 0.0", "\"object_dropout\": 2.0"))
+        let e = from_json(&s.replace("\"object_dropout\": \"0\"", "\"object_dropout\": \"2\""))
             .unwrap_err();
         assert!(e.to_string().contains("object_dropout"), "{e}");
     }
