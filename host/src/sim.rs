@@ -31,6 +31,7 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use softcatch_core::Wrench;
 use softcatch_core::catcher::{
     Catcher, CatcherConfig, CatcherError, Method, ObjectObservation, Phase, TickInput, TickOutput,
 };
@@ -43,7 +44,6 @@ use softcatch_fixtures::panda::ModelScale;
 use softcatch_fixtures::plant::JointFriction;
 use softcatch_fixtures::sensor::NetFtFilter;
 use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
-use softcatch_core::Wrench;
 
 pub use self::report::{
     ControllerReport, IpcFigures, Outcome, PlantEnd, PlantReport, Report, outcome,
@@ -180,7 +180,8 @@ impl Disturbances {
     /// Whether tick `tick` of a PreCatch with seed `seed` loses its object information.
     fn object_lost(&self, seed: u64, tick: u64) -> bool {
         self.object_dropout > 0.0
-            && unit(splitmix64(seed ^ 0x0b5e_55ed_d60f_u64.wrapping_add(tick))) < self.object_dropout
+            && unit(splitmix64(seed ^ 0x0b5e_55ed_d60f_u64.wrapping_add(tick)))
+                < self.object_dropout
     }
 }
 

@@ -67,7 +67,9 @@ impl Cause {
             }
             Self::SafetyStop(rule) => format!("safety_stop/{rule}"),
             Self::ControllerFault(reason) => format!("controller_fault/{reason}"),
-            Self::Unfinished(phase) => format!("unfinished/{}", format!("{phase:?}").to_lowercase()),
+            Self::Unfinished(phase) => {
+                format!("unfinished/{}", format!("{phase:?}").to_lowercase())
+            }
         }
     }
 
@@ -136,9 +138,7 @@ pub fn classify(run: &SimRun) -> Cause {
                 over_edge: run.departure.is_some_and(|d| d.over_edge),
             }
         }
-        Outcome::ControllerFault { .. } => {
-            Cause::ControllerFault(fault_name(run.controller.fault))
-        }
+        Outcome::ControllerFault { .. } => Cause::ControllerFault(fault_name(run.controller.fault)),
         Outcome::Caught { .. } if run.end_slip_speed > ROLLING_SPEED => Cause::RollingAtEnd,
         Outcome::Caught { .. } => Cause::Caught,
         Outcome::Unfinished { phase, .. } => Cause::Unfinished(phase),
@@ -157,7 +157,18 @@ pub fn wilson(successes: usize, n: usize) -> (f64, f64) {
     let z2 = Z * Z;
     let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
     let half = Z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
-    ((centre - half).max(0.0), (centre + half).min(1.0))
+    // At 0 and n successes the bound is exactly 0 (1); rounding would leave ±1e-18.
+    let lo = if successes == 0 {
+        0.0
+    } else {
+        (centre - half).max(0.0)
+    };
+    let hi = if successes as f64 == n {
+        1.0
+    } else {
+        (centre + half).min(1.0)
+    };
+    (lo, hi)
 }
 
 #[cfg(test)]
@@ -170,7 +181,10 @@ mod tests {
     #[test]
     fn wilson_matches_hand_computed_references() {
         let close = |a: (f64, f64), b: (f64, f64)| {
-            assert!((a.0 - b.0).abs() < 1e-6 && (a.1 - b.1).abs() < 1e-6, "{a:?} vs {b:?}");
+            assert!(
+                (a.0 - b.0).abs() < 1e-6 && (a.1 - b.1).abs() < 1e-6,
+                "{a:?} vs {b:?}"
+            );
         };
         // 0/10: centre = (0 + 0.192073)/1.384146 = 0.138766, half the same: [0, 0.277533].
         close(wilson(0, 10), (0.0, 0.277_533));

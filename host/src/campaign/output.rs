@@ -341,7 +341,12 @@ impl Campaign {
                 "success rate vs release offset radius",
                 "offset radius [m]",
                 (0.0, 0.03 * std::f64::consts::SQRT_2),
-                &|r| r.condition.scenario.offset_x.hypot(r.condition.scenario.offset_y),
+                &|r| {
+                    r.condition
+                        .scenario
+                        .offset_x
+                        .hypot(r.condition.scenario.offset_y)
+                },
             ),
             self.rate_panel(
                 "success rate vs ball mass",
