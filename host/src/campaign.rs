@@ -38,8 +38,11 @@
 //! catch pose (the catcher's plan bounds, `softcatch_core::capacity::plan_bounds` with no
 //! impact jump reserved, reached no later than the fall time at the plan's acceleration bound)
 //! leaves a residual speed whose impact on a rigid plate (the preset's contact law with the
-//! drawn parameters, `drop_on_fixed_plate`) peaks below the robot's Cartesian collision
-//! threshold along z. The rule is the same for every method: it says what the arm could do.
+//! drawn parameters, `drop_on_fixed_plate` without gravity) peaks below the robot's Cartesian
+//! collision threshold along z. The plate is taken as rigid and immovable (the arm's reflected
+//! mass of ~3.6 kg would lower the peak): the rule errs towards excluding a draw. With the
+//! drawn ranges (a) always holds (30 mm < 100 mm − 55 mm); (b) excludes the stiffest, heaviest
+//! balls from the highest drops. The rule is the same for every method: it says what the arm could do.
 //!
 //! # Classification
 //! `caught` (Hold, ball at rest on the plate); `rolling_at_end` (held but still moving more

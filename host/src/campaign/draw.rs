@@ -183,8 +183,10 @@ impl Envelope {
         let mut contact = s.ball.contact();
         contact.restitution = s.restitution;
         contact.stiffness = s.contact_stiffness;
+        // The bare law, without gravity: a soft, lossy ball pressed by its weight may never
+        // separate (no `Impact` to report), and the weight adds only m·g ≈ 5 N to the peak.
         let peak_force = if residual_speed > 0.0 {
-            drop_on_fixed_plate(&ball, &contact, residual_speed, g, 1e-5)
+            drop_on_fixed_plate(&ball, &contact, residual_speed, 0.0, 1e-5)
                 .ok()
                 .flatten()
                 .map_or(f64::INFINITY, |i| i.peak_force)
@@ -224,6 +226,8 @@ mod tests {
         let s = Scenario::default();
         let c = e.check(&s);
         assert!(c.inside && c.on_plate, "{c:?}");
+        let soft = e.check(&Scenario::default().with_ball(BallPreset::Soft));
+        assert!(soft.inside && soft.peak_force.is_finite(), "{soft:?}");
         let edge = Scenario {
             offset_x: e.half_side - s.ball_radius + 1e-3,
             ..s
