@@ -41,8 +41,9 @@
 //! drawn parameters, `drop_on_fixed_plate` without gravity) peaks below the robot's Cartesian
 //! collision threshold along z. The plate is taken as rigid and immovable (the arm's reflected
 //! mass of ~3.6 kg would lower the peak): the rule errs towards excluding a draw. With the
-//! drawn ranges (a) always holds (30 mm < 100 mm − 55 mm); (b) excludes the stiffest, heaviest
-//! balls from the highest drops. The rule is the same for every method: it says what the arm could do.
+//! drawn ranges (a) always holds (30 mm < 100 mm − 55 mm). The rule knows only the Cartesian
+//! threshold, not the joint collision thresholds (a joint's external torque depends on the
+//! contact point and the posture, not on the arm's capacity alone). The rule is the same for every method: it says what the arm could do.
 //!
 //! # Classification
 //! `caught` (Hold, ball at rest on the plate); `rolling_at_end` (held but still moving more
@@ -259,8 +260,12 @@ pub fn run(a: &CampaignArgs) -> Result<(), Box<dyn std::error::Error>> {
     if a.methods.is_empty() {
         return Err("--methods: give at least one method".into());
     }
-    let mut methods = a.methods.clone();
-    methods.dedup();
+    let mut methods: Vec<Method> = Vec::new();
+    for &m in &a.methods {
+        if !methods.contains(&m) {
+            methods.push(m);
+        }
+    }
     if !(a.duration.is_finite() && (0.1..=60.0).contains(&a.duration)) {
         return Err(format!("--duration {}: must lie in [0.1, 60] s", a.duration).into());
     }
