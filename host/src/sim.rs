@@ -288,9 +288,9 @@ pub struct Row {
     pub desired_velocity: Vector3<f64>,
     /// Translational stiffness diagonal, N/m.
     pub stiffness: Vector3<f64>,
-    /// F/T force (sensor frame), N.
+    /// F/T force as the controller got it (sensor frame; late and drifted under disturbances), N.
     pub force: Vector3<f64>,
-    /// F/T torque (sensor frame), Nm.
+    /// F/T torque as the controller got it (sensor frame), Nm.
     pub torque: Vector3<f64>,
     /// Commanded torque (gravity excluded), Nm.
     pub tau: [f64; 7],
