@@ -819,6 +819,10 @@ impl From<MethodArg> for Method {
 }
 
 fn run_sim(a: &SimArgs) -> Result<(), Box<dyn std::error::Error>> {
+    if a.replay.is_some() && a.ipc {
+        // The fixture process takes its scenario from flags, which carry no disturbances.
+        return Err("--replay runs in process only: drop --ipc".into());
+    }
     let scenario = a.scenario()?;
     scenario.validate()?;
     let (report, files) = if a.ipc {
