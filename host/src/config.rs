@@ -31,6 +31,8 @@ use std::path::Path;
 use serde::Deserialize;
 use softcatch_core::catcher::{CatcherConfig, CatcherError};
 use softcatch_core::control::DampingDesign;
+use softcatch_core::plan::PlanError;
+use softcatch_core::qp::SetupError;
 
 /// Errors of reading a configuration file; each names the file and what is wrong.
 #[derive(Debug)]
@@ -70,13 +72,60 @@ impl fmt::Display for ConfigError {
         match self {
             Self::Read { path, source } => write!(f, "cannot read config file {path}: {source}"),
             Self::Parse { path, message } => write!(f, "config file {path}: {message}"),
-            Self::Invalid { path, source } => write!(f, "config file {path}: {source}"),
+            Self::Invalid { path, source } => match planner_key(source) {
+                Some(key) => write!(f, "config file {path}: {source} (key `{key}`)"),
+                None => write!(f, "config file {path}: {source}"),
+            },
             Self::Robot { path, message } => write!(f, "config file {path}: {message}"),
         }
     }
 }
 
 impl std::error::Error for ConfigError {}
+
+/// The file's key behind a planner axis error: the core names the axis's own fields
+/// (`axis rx: limits.velocity_max`), the file sets them through shared keys
+/// (`angular_velocity_max`).
+fn planner_key(e: &CatcherError) -> Option<&'static str> {
+    let CatcherError::Planner(PlanError::Axis { axis, error }) = e else {
+        return None;
+    };
+    let field = match error {
+        SetupError::Invalid(i) => i.field(),
+        SetupError::EmptyBounds { field } => field,
+        SetupError::NonConvex { .. } => "gamma",
+        _ => return None,
+    };
+    let rotation = axis.starts_with('r');
+    Some(match (field.rsplit('.').next()?, rotation, *axis == "z") {
+        ("velocity_max", false, _) => "planner.velocity_max",
+        ("velocity_max", true, _) => "planner.angular_velocity_max",
+        ("acceleration_max", false, _) => "planner.acceleration_max",
+        ("acceleration_max", true, _) => "planner.angular_acceleration_max",
+        ("position_min" | "position_max", false, _) => "planner.workspace_min/workspace_max",
+        ("alpha", false, true) => "planner.vertical_alpha",
+        ("beta", false, true) => "planner.vertical_beta",
+        ("gamma", false, true) if matches!(error, SetupError::NonConvex { .. }) => {
+            "planner.vertical_gamma/vertical_beta"
+        }
+        ("gamma", false, true) => "planner.vertical_gamma",
+        _ => return None,
+    })
+}
+
+/// `Some([f64; N])` from a TOML array of exactly `N` numbers: serde's fixed-size arrays take
+/// the first `N` elements of a longer one and ignore the rest.
+fn exact<'de, D: serde::Deserializer<'de>, const N: usize>(
+    d: D,
+) -> Result<Option<[f64; N]>, D::Error> {
+    let Some(v) = Option::<Vec<f64>>::deserialize(d)? else {
+        return Ok(None);
+    };
+    let n = v.len();
+    v.try_into().map(Some).map_err(|_| {
+        serde::de::Error::invalid_length(n, &format!("an array of {N} numbers").as_str())
+    })
+}
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -164,13 +213,46 @@ pub fn parse_ball(text: &str, origin: &str) -> Result<BallConfig, ConfigError> {
             })?,
         ),
     };
-    Ok(BallConfig {
+    let ball = BallConfig {
         preset,
         mass: b.mass,
         radius: b.radius,
         restitution: b.restitution,
         contact_stiffness: b.contact_stiffness,
-    })
+    };
+    ball.validate().map_err(|message| ConfigError::Parse {
+        path: origin.to_owned(),
+        message,
+    })?;
+    Ok(ball)
+}
+
+impl BallConfig {
+    /// The values the file sets, on top of its preset (or the default one), as the fixture
+    /// checks them; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let preset = self.preset.unwrap_or_default();
+        let ball = softcatch_fixtures::ball::BallParams {
+            mass: self.mass.unwrap_or(preset.ball().mass),
+            radius: self.radius.unwrap_or(preset.ball().radius),
+            ..preset.ball()
+        };
+        let contact = softcatch_fixtures::ball::ContactParams {
+            stiffness: self.contact_stiffness.unwrap_or(preset.contact().stiffness),
+            restitution: self.restitution.unwrap_or(preset.contact().restitution),
+            ..preset.contact()
+        };
+        let key = |field: &str| match field {
+            "ball.mass" => "ball.mass",
+            "ball.radius" => "ball.radius",
+            "contact.stiffness" => "ball.contact_stiffness",
+            "contact.restitution" => "ball.restitution",
+            _ => "ball.preset",
+        };
+        ball.validate()
+            .and_then(|()| contact.validate())
+            .map_err(|e| format!("{}: {e}", key(e.field())))
+    }
 }
 
 /// Reads the `[ball]` section of a configuration file ([`parse_ball`]).
@@ -216,7 +298,9 @@ struct PlannerSection {
     acceleration_max: Option<f64>,
     angular_velocity_max: Option<f64>,
     angular_acceleration_max: Option<f64>,
+    #[serde(default, deserialize_with = "exact")]
     workspace_min: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "exact")]
     workspace_max: Option<[f64; 3]>,
     floor_height: Option<f64>,
     object_radius: Option<f64>,
@@ -241,6 +325,7 @@ struct ControllerSection {
 struct ContactSection {
     threshold: Option<f64>,
     plate_mass: Option<f64>,
+    #[serde(default, deserialize_with = "exact")]
     plate_com: Option<[f64; 3]>,
 }
 
@@ -444,13 +529,18 @@ impl Default for RobotConfig {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RobotSection {
+    #[serde(default, deserialize_with = "exact")]
     start_q: Option<[f64; 7]>,
     start_speed: Option<f64>,
     start_tolerance: Option<f64>,
+    #[serde(default, deserialize_with = "exact")]
     ee_translation: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "exact")]
     ee_rpy: Option<[f64; 3]>,
     load_mass: Option<f64>,
+    #[serde(default, deserialize_with = "exact")]
     load_com: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "exact")]
     load_inertia: Option<[f64; 9]>,
     set_load: Option<bool>,
     fault_timeout: Option<f64>,
@@ -462,9 +552,13 @@ struct RobotSection {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CollisionSection {
+    #[serde(default, deserialize_with = "exact")]
     lower_torque: Option<[f64; 7]>,
+    #[serde(default, deserialize_with = "exact")]
     upper_torque: Option<[f64; 7]>,
+    #[serde(default, deserialize_with = "exact")]
     lower_force: Option<[f64; 6]>,
+    #[serde(default, deserialize_with = "exact")]
     upper_force: Option<[f64; 6]>,
 }
 

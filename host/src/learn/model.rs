@@ -266,7 +266,9 @@ impl ModelFile {
             }
             None => return Err(model_err("version", "missing or not an integer")),
         }
-        serde_json::from_value(value).map_err(|e| model_err("<file>", e.to_string()))
+        // From the text, not the parsed value: a type error then names its line and column
+        // (serde_json names no key for it), a missing key is named by serde.
+        serde_json::from_str(text).map_err(|e| model_err("<file>", e.to_string()))
     }
 
     /// Pretty JSON.
@@ -297,9 +299,19 @@ impl ModelFile {
         );
         let k = &self.kmp;
         let n = k.inputs.len();
-        check_len("kmp.weight_offset", k.weight_offset.len(), n)?;
-        check_len("kmp.weight_gain", k.weight_gain.len(), n)?;
-        check_len("kmp.covariance", k.covariance.len(), n)?;
+        // One entry per input: a mismatch may be in either list, so both are named.
+        for (field, len) in [
+            ("kmp.weight_offset", k.weight_offset.len()),
+            ("kmp.weight_gain", k.weight_gain.len()),
+            ("kmp.covariance", k.covariance.len()),
+        ] {
+            if len != n {
+                return Err(model_err(
+                    field,
+                    format!("has {len} elements, expected {n} (one per `kmp.inputs`)"),
+                ));
+            }
+        }
         let mut offset = Vec::with_capacity(n);
         let mut gain = Vec::with_capacity(n);
         let mut cov = Vec::with_capacity(n);

@@ -202,19 +202,37 @@ pub fn read_motive(
         let t = c
             .get(1)
             .and_then(|s| s.parse::<f64>().ok())
-            .ok_or_else(|| err(path, Some(i + 1), "`Time (Seconds)` is not a number"))?;
+            .filter(|t| t.is_finite())
+            .ok_or_else(|| err(path, Some(i + 1), "`Time (Seconds)` is not a finite number"))?;
+        // Interpolation and the EMG merge need the frames in time order.
+        if let Some(&previous) = times.last()
+            && t <= previous
+        {
+            return Err(err(
+                path,
+                Some(i + 1),
+                format!("`Time (Seconds)` does not increase ({t} s after {previous} s)"),
+            ));
+        }
         let mut row = [[None; 3]; 6];
         for (m, cols) in columns.iter().enumerate() {
             for (a, &col) in cols.iter().enumerate() {
                 row[m][a] = match c.get(col).copied().unwrap_or("") {
                     "" => None,
-                    s => Some(s.parse::<f64>().map_err(|_| {
-                        err(
-                            path,
-                            Some(i + 1),
-                            format!("`{}` {} is not a number", names.0[m], ["X", "Y", "Z"][a]),
-                        )
-                    })?),
+                    // `f64::from_str` also reads "NaN" and "inf": refused like any other word.
+                    s => Some(s.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(
+                        || {
+                            err(
+                                path,
+                                Some(i + 1),
+                                format!(
+                                    "`{}` {} is not a finite number",
+                                    names.0[m],
+                                    ["X", "Y", "Z"][a]
+                                ),
+                            )
+                        },
+                    )?),
                 };
             }
         }
@@ -315,6 +333,16 @@ pub fn read_emg(path: &Path) -> Result<Vec<(f64, [f64; 2])>, DemoError> {
             .collect::<Option<Vec<f64>>>()
             .filter(|v| v.len() == 3)
             .ok_or_else(|| err(path, Some(i + 1), "expected three finite numbers"))?;
+        // The merge interpolates between neighbours in time order.
+        if let Some(&(previous, _)) = rows.last()
+            && v[0] <= previous
+        {
+            return Err(err(
+                path,
+                Some(i + 1),
+                format!("`time` does not increase ({} s after {previous} s)", v[0]),
+            ));
+        }
         rows.push((v[0], [v[1], v[2]]));
     }
     Ok(rows)
@@ -335,7 +363,17 @@ pub fn merge(
                 [a[0] + (b[0] - a[0]) * w, a[1] + (b[1] - a[1]) * w]
             }
             (Some((ta, a)), None) if (t - ta).abs() < 1e-9 => *a,
-            _ => return Err(err(path, None, format!("no EMG around t = {t} s"))),
+            _ => {
+                let span = match (emg.first(), emg.last()) {
+                    (Some((a, _)), Some((b, _))) => format!("the EMG covers [{a}, {b}] s"),
+                    _ => "the EMG file has no rows".to_owned(),
+                };
+                return Err(err(
+                    path,
+                    None,
+                    format!("no EMG around `Time (Seconds)` t = {t} s ({span})"),
+                ));
+            }
         };
         samples.push(DemoSample {
             time: *t,
