@@ -10,7 +10,8 @@
 
 use softcatch_tests::fuzz_step::{self, Config};
 
-/// Ticks over all methods, at least: about 3 s at the test profile's opt-level 1, enough for
+/// Ticks over all methods, at least: about 4 s of CPU at the test profile's opt-level 1 (400 000
+/// took four times as long for no phase the shorter run misses), enough for
 /// every method to reach every phase; the 10⁷-tick runs are the binary's.
 const TOTAL_TICKS: usize = 100_000;
 
