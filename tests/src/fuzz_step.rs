@@ -1214,3 +1214,32 @@ pub fn json(r: &Report) -> serde_json::Value {
         "wall_s": r.seconds,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mapping_refuses_other_reasons() {
+        let c = CatcherConfig::default();
+        let nan_q = FaultReason::Input(InputError::NonFinite {
+            field: "robot_state.q",
+        });
+        assert!(Garbage::NonFinite(Field::Q).accepts(&nan_q, &c));
+        assert!(!Garbage::NonFinite(Field::Dq).accepts(&nan_q, &c));
+        assert!(!Garbage::StaleWrench.accepts(&nan_q, &c));
+        let gap = FaultReason::TimeGap {
+            previous: 0.0,
+            now: 1.0,
+        };
+        assert!(Garbage::TimeJump { gap: 1.0 }.accepts(&gap, &c));
+        assert!(!Garbage::TimeJump { gap: 0.01 }.accepts(&gap, &c));
+        assert!(!Garbage::TimeBackwards { previous: 0.0 }.accepts(&gap, &c));
+        let spd = FaultReason::Control(ControlFault::MassNotPositiveDefinite);
+        assert!(Garbage::NotSpdMass.accepts(&spd, &c));
+        assert!(!Garbage::NonUnitQuaternion { norm: 2.0 }.accepts(&spd, &c));
+        assert!(Garbage::TimeJump { gap: 1.0 }.must_fault(&c, Phase::Hold));
+        assert!(!Garbage::StaleObject.must_fault(&c, Phase::PostCatch));
+        assert!(Garbage::StaleObject.must_fault(&c, Phase::PreCatch));
+    }
+}
