@@ -147,7 +147,7 @@ fn corrupted_files_are_refused_naming_the_field() {
     );
     assert_eq!(
         blamed_typed(|f| f.trajectory.components[4].mean[6] = f64::NAN),
-        "trajectory.components[4].output_mean"
+        "trajectory.components[4].mean"
     );
     assert_eq!(
         blamed_typed(|f| f.kmp.weight_offset[7][1] = f64::INFINITY),

@@ -112,6 +112,17 @@ mod found {
         assert!(e.to_string().contains("kmp.inputs"), "{e}");
     }
 
+    #[test]
+    fn a_component_error_names_the_file_key() {
+        // Was named by the core's split of the component (`input_variance`), a key the file
+        // does not have.
+        let mut v = model_value();
+        v["stiffness"]["gmm"]["components"][2]["covariance"][0][0] = serde_json::json!(0.0);
+        let text = serde_json::to_string(&v).unwrap();
+        let e = ModelFile::from_json(&text).unwrap().build().unwrap_err();
+        assert_eq!(e.field, "stiffness.gmm.components[2].covariance[0][0]", "{e}");
+    }
+
     const NAMES: &str = "right_shoulder=A,right_elbow=B,right_hand=C,left_shoulder=D,\
                          left_elbow=E,left_hand=F";
 

@@ -213,7 +213,23 @@ impl GmmFile {
                 }
             }
         }
-        Gmr::new(&comps).map_err(|e| core_err(prefix, e))
+        Gmr::new(&comps).map_err(|e| {
+            // The core splits each component into input and output parts; the file keeps
+            // `mean` and `covariance` whole, so the error names those.
+            let mut e = core_err(prefix, e);
+            for (core, file) in [
+                ("input_mean", "mean[0]"),
+                ("output_mean", "mean"),
+                ("input_variance", "covariance[0][0]"),
+                ("cross_covariance", "covariance"),
+                ("output_covariance", "covariance"),
+            ] {
+                if let Some(path) = e.field.strip_suffix(core) {
+                    e.field = format!("{path}{file}");
+                }
+            }
+            e
+        })
     }
 
     /// The dense GMM (for plotting and cross-checks).
