@@ -120,7 +120,10 @@ mod found {
         v["stiffness"]["gmm"]["components"][2]["covariance"][0][0] = serde_json::json!(0.0);
         let text = serde_json::to_string(&v).unwrap();
         let e = ModelFile::from_json(&text).unwrap().build().unwrap_err();
-        assert_eq!(e.field, "stiffness.gmm.components[2].covariance[0][0]", "{e}");
+        assert_eq!(
+            e.field, "stiffness.gmm.components[2].covariance[0][0]",
+            "{e}"
+        );
     }
 
     const NAMES: &str = "right_shoulder=A,right_elbow=B,right_hand=C,left_shoulder=D,\
