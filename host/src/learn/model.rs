@@ -213,7 +213,23 @@ impl GmmFile {
                 }
             }
         }
-        Gmr::new(&comps).map_err(|e| core_err(prefix, e))
+        Gmr::new(&comps).map_err(|e| {
+            // The core splits each component into input and output parts; the file keeps
+            // `mean` and `covariance` whole, so the error names those.
+            let mut e = core_err(prefix, e);
+            for (core, file) in [
+                ("input_mean", "mean[0]"),
+                ("output_mean", "mean"),
+                ("input_variance", "covariance[0][0]"),
+                ("cross_covariance", "covariance"),
+                ("output_covariance", "covariance"),
+            ] {
+                if let Some(path) = e.field.strip_suffix(core) {
+                    e.field = format!("{path}{file}");
+                }
+            }
+            e
+        })
     }
 
     /// The dense GMM (for plotting and cross-checks).
@@ -266,7 +282,9 @@ impl ModelFile {
             }
             None => return Err(model_err("version", "missing or not an integer")),
         }
-        serde_json::from_value(value).map_err(|e| model_err("<file>", e.to_string()))
+        // From the text, not the parsed value: a type error then names its line and column
+        // (serde_json names no key for it), a missing key is named by serde.
+        serde_json::from_str(text).map_err(|e| model_err("<file>", e.to_string()))
     }
 
     /// Pretty JSON.
@@ -297,9 +315,19 @@ impl ModelFile {
         );
         let k = &self.kmp;
         let n = k.inputs.len();
-        check_len("kmp.weight_offset", k.weight_offset.len(), n)?;
-        check_len("kmp.weight_gain", k.weight_gain.len(), n)?;
-        check_len("kmp.covariance", k.covariance.len(), n)?;
+        // One entry per input: a mismatch may be in either list, so both are named.
+        for (field, len) in [
+            ("kmp.weight_offset", k.weight_offset.len()),
+            ("kmp.weight_gain", k.weight_gain.len()),
+            ("kmp.covariance", k.covariance.len()),
+        ] {
+            if len != n {
+                return Err(model_err(
+                    field,
+                    format!("has {len} elements, expected {n} (one per `kmp.inputs`)"),
+                ));
+            }
+        }
         let mut offset = Vec::with_capacity(n);
         let mut gain = Vec::with_capacity(n);
         let mut cov = Vec::with_capacity(n);
