@@ -12,6 +12,7 @@
 //! rotational_stiffness = 110.0    # Nm/rad
 //! joint_speed_fraction = 0.75     # of the joint velocity limits, impact jump included
 //! impact_rebound = 0.5             # of the impact jump also kept free on its other side
+//! post_catch_speed_fraction = 0.65 # of the joint velocity limits after contact
 //! kmp_lateral = false
 //!
 //! [planner]
@@ -286,6 +287,7 @@ struct CatcherSection {
     angular_speed: Option<f64>,
     angular_acceleration: Option<f64>,
     follow_null_space: Option<bool>,
+    post_catch_speed_fraction: Option<f64>,
     hold_speed: Option<f64>,
     hold_time: Option<f64>,
     kmp_lateral: Option<bool>,
@@ -384,6 +386,10 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     set(&mut b.angular_speed, k.angular_speed);
     set(&mut b.angular_acceleration, k.angular_acceleration);
     set(&mut c.follow_null_space, k.follow_null_space);
+    set(
+        &mut c.post_catch_speed_fraction,
+        k.post_catch_speed_fraction,
+    );
     set(&mut c.hold_speed, k.hold_speed);
     set(&mut c.hold_time, k.hold_time);
     set(&mut c.kmp_lateral, k.kmp_lateral);

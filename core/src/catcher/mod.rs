@@ -105,6 +105,9 @@ pub const PLANNER_WORK_BUDGET: u32 = 30;
 /// Standard gravity, m/s².
 const STANDARD_GRAVITY: f64 = 9.806_65;
 
+/// The default [`CatcherConfig::post_catch_speed_fraction`].
+const POST_CATCH_SPEED_FRACTION: f64 = 0.65;
+
 /// Which catching strategy to run (paper §IV).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Method {
@@ -168,6 +171,11 @@ pub struct CatcherConfig {
     /// peak ratio to the limits (and the posture they integrate to) instead of holding the
     /// initial posture. Default `true`: the joint-speed bounds assume that distribution.
     pub follow_null_space: bool,
+    /// After contact, the post-catch motion's joint rates stay within this fraction of the
+    /// velocity limits (the time-scaling rate slows it). Default 0.65, below the plan's 0.75:
+    /// the arm then also carries the object's momentum and the impedance's tracking error
+    /// (`docs/decisions.md`).
+    pub post_catch_speed_fraction: f64,
     /// The EE counts as slow below this speed, m/s. Default 0.02.
     pub hold_speed: f64,
     /// How long the EE must stay slow in PostCatch before Hold, s. Default 0.2.
@@ -224,6 +232,7 @@ impl Default for CatcherConfig {
             object_max_age: 20e-3,
             plan_bounds: PlanBoundsConfig::default(),
             follow_null_space: true,
+            post_catch_speed_fraction: POST_CATCH_SPEED_FRACTION,
             hold_speed: 0.02,
             hold_time: 0.2,
             kmp_lateral: false,
@@ -251,6 +260,12 @@ impl CatcherConfig {
         positive("catcher.object_max_age", self.object_max_age)?;
         positive("catcher.max_tick_gap", self.max_tick_gap)?;
         self.plan_bounds.validate()?;
+        crate::error::in_range(
+            "catcher.post_catch_speed_fraction",
+            self.post_catch_speed_fraction,
+            1e-3,
+            1.0,
+        )?;
         positive("catcher.hold_speed", self.hold_speed)?;
         positive("catcher.hold_time", self.hold_time)?;
         positive(

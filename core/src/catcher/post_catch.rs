@@ -124,7 +124,7 @@ impl Catcher {
         /// The phase always advances (a rate of zero would stop the catch for good).
         const MIN_RATE: f64 = 0.05;
         let twist = [v.x, v.y, v.z, 0.0, 0.0, 0.0];
-        let speed_bound = self.joint_speed_scale(&twist);
+        let speed_bound = self.post_catch_speed_scale(&twist);
         let mut next = (self.kmp_rate + self.config.rate_recovery * dt).min(1.0);
         let (mut lower, mut upper) = (MIN_RATE, next.min(speed_bound));
         if dt > 0.0 && libm::fabs(v.z) > 1e-6 {
