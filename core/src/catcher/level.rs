@@ -1,4 +1,4 @@
-//! Hold: keeping a caught object on the plate.
+//! After contact: keeping a caught object on the plate.
 //!
 //! A ball resting on a flat plate is neutrally stable at best: any residual speed carries it to
 //! the edge, and the plate's compliance makes it worse — the ball's moment about the plate
@@ -6,24 +6,27 @@
 //! which rolls the ball further out, which tilts the plate more. On the fixture a centred
 //! 27 cm catch left the plate 3.2 s after the drop this way.
 //!
-//! In [`Phase::Hold`](super::Phase::Hold) the plate is therefore steered, as a ball-and-plate
-//! balancer:
+//! From the contact trigger on (PostCatch and Hold) the plate is therefore steered, as a
+//! ball-and-plate balancer:
 //! - **where the ball is**: its contact point follows from the wrist wrench (the centre of
 //!   pressure: the moment about the sensing frame divided by the normal force, with the
 //!   tangential force's lever over the plate's thickness), read only while the normal load is
-//!   at least [`LevelConfig::min_load_fraction`] of the object's weight;
+//!   that of a resting object — at least [`LevelConfig::min_load_fraction`] and at most twice
+//!   its weight (an impact or a bounce gives no reading; after 50 ms without one the plate
+//!   returns to level);
 //! - **how it moves**: a two-state observer per horizontal axis (position, velocity) driven by
 //!   the rolling acceleration the *measured* plate tilt gives, `a = k·g_t` with `g_t` gravity's
 //!   component in the plate and `k` [`LevelConfig::rolling_factor`] (5/7 for a solid sphere
 //!   rolling without slip);
 //! - **where to tilt**: the acceleration `−ω²x̂ − 2ζω·v̂` towards the plate centre, as a tilt
 //!   of the level plate (gravity's level, not the initial orientation), within
-//!   [`LevelConfig::max_tilt`] and [`LevelConfig::max_tilt_rate`];
+//!   [`LevelConfig::max_tilt`];
 //! - **holding that tilt under the load**: the ball's measured moment about the plate centre,
 //!   divided by the rotational stiffness, is fed forward into the desired orientation so the
 //!   impedance's sag is cancelled before it happens, and an integral of the measured tilt error
 //!   ([`LevelConfig::integral_rate`]) removes what the model of the arm leaves (gravity model
-//!   errors, friction).
+//!   errors, friction). The sum moves the desired orientation by at most
+//!   [`LevelConfig::max_tilt_rate`].
 //!
 //! Yaw is left as the initial orientation has it. Everything is fixed-size and bounded per
 //! tick.
@@ -44,7 +47,7 @@ const READING_TIMEOUT: f64 = 0.05;
 /// Settings of the Hold phase's plate levelling and object centring (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LevelConfig {
-    /// Whether Hold steers the plate (`false`: it holds the last desired pose as it was).
+    /// Whether the plate is steered after contact (`false`: it keeps the initial orientation).
     /// Default `true`.
     pub enabled: bool,
     /// Natural frequency of the centring loop, rad/s. Default 2.5: a ball 5 cm out returns in
