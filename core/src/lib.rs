@@ -77,6 +77,7 @@ pub mod limits;
 pub mod plan;
 pub mod predict;
 pub mod qp;
+pub mod shock;
 pub mod types;
 
 pub use error::InputError;

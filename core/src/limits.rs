@@ -371,3 +371,50 @@ mod tests {
         assert_eq!((v.joint, v.kind, v.limit), (6, LimitKind::Torque, 12.0));
     }
 }
+
+/// Collision thresholds: the robot stops when an estimated external joint torque
+/// (`tau_ext_hat`) or EE wrench component (`O_F_ext_hat_K`) exceeds them in magnitude
+/// (libfranka `setCollisionBehavior`, upper thresholds). The catcher is told the ones the robot
+/// was given, to forecast whether an impact trips them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollisionThresholds {
+    /// Per joint, Nm.
+    pub joint_torque: [f64; JOINTS],
+    /// EE wrench `[Fx, Fy, Fz, Mx, My, Mz]` in `O`, N and Nm.
+    pub cartesian: [f64; 6],
+}
+
+impl Default for CollisionThresholds {
+    /// The values libfranka's examples set (`setDefaultBehavior` in `examples_common.cpp`):
+    /// 20, 20, 18, 18, 16, 14, 12 Nm and 20, 20, 20 N, 25, 25, 25 Nm. A catch exceeds them.
+    fn default() -> Self {
+        Self {
+            joint_torque: [20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0],
+            cartesian: [20.0, 20.0, 20.0, 25.0, 25.0, 25.0],
+        }
+    }
+}
+
+impl CollisionThresholds {
+    /// Fixed thresholds for catching, our choice before the forecast sets them: the default
+    /// ball dropped 0.27 m onto a stiffly held plate peaks at about 330 N at the plate and
+    /// 110 Nm at joint 3 (the unfiltered estimate of a few-millisecond impact), so they sit
+    /// above that, while a sustained push into an obstacle still trips them.
+    pub fn catching() -> Self {
+        Self {
+            joint_torque: [200.0, 200.0, 200.0, 200.0, 80.0, 80.0, 80.0],
+            cartesian: [500.0, 500.0, 500.0, 100.0, 100.0, 100.0],
+        }
+    }
+
+    /// Every threshold finite and positive.
+    pub fn validate(&self) -> Result<(), crate::InputError> {
+        for &t in &self.joint_torque {
+            crate::error::positive("collision.joint_torque", t)?;
+        }
+        for &t in &self.cartesian {
+            crate::error::positive("collision.cartesian", t)?;
+        }
+        Ok(())
+    }
+}

@@ -71,8 +71,10 @@ use crate::control::{
 use crate::error::{InputError, all_finite, positive};
 use crate::impact::ImpactParams;
 use crate::learn::{HumanVariableStiffness, Kmp};
+use crate::limits::CollisionThresholds;
 use crate::plan::{CatchingPoint, PlanError, PlanStatus, Planner, PlannerConfig};
 use crate::predict::Ballistic;
+use crate::shock::{ContactLaw, ContactResponse, JointElasticity};
 use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
 
 mod forecast;
@@ -82,7 +84,7 @@ mod log;
 mod post_catch;
 mod pre_catch;
 
-pub use forecast::ImpactForecast;
+pub use forecast::{ForecastTrip, ImpactForecast};
 pub use level::{LevelConfig, LevelState};
 pub use log::{LogRecord, log_flags};
 
@@ -195,10 +197,23 @@ pub struct CatcherConfig {
     /// The object and the collision for the impact forecast. Default
     /// [`ImpactParams::default`] (0.5 kg, restitution 0.5).
     pub object: ImpactParams,
-    /// Assumed duration of the impact pulse for the forecast's peak force and torques, s.
-    /// Default 5 ms: deliberately short (conservative) — the fixture's ball–plate contact
-    /// lasts ≈ 8 ms; calibrate it from a recorded impact on the real plate.
+    /// Assumed duration of the impact pulse for the forecast's peak force and torques when no
+    /// contact law is given ([`Self::impact_contact`]), s. Default 5 ms: deliberately short
+    /// (conservative) — the fixture's ball–plate contacts last 13–52 ms on a fixed plate;
+    /// calibrate it from a recorded impact on the real plate.
     pub impact_duration: f64,
+    /// The object's contact law with the plate: the forecast's peak force and pulse duration
+    /// then follow from it, the effective mass and the closing speed ([`crate::shock`]).
+    /// Default `None`: a half-sine of [`Self::impact_duration`].
+    pub impact_contact: Option<ContactLaw>,
+    /// The joints' elasticity, for the forecast of the measured torques τ_J the robot checks
+    /// against τ_max ([`crate::shock`]). Default [`JointElasticity::default`], an assumption
+    /// (Franka publishes none); `None`: rigid joints.
+    pub joint_elasticity: Option<JointElasticity>,
+    /// The collision thresholds the robot was given, for the forecast to say whether an
+    /// impact trips them. Default [`CollisionThresholds::catching`]; the host sets them from
+    /// the forecast of its design drop and tells the catcher.
+    pub collision: CollisionThresholds,
     /// After contact: the plate levelled under the object's load and steered to keep the object
     /// near its centre ([`level`](LevelConfig)). Default [`LevelConfig::default`] (on).
     pub level: LevelConfig,
@@ -240,6 +255,9 @@ impl Default for CatcherConfig {
             rate_recovery: 20.0,
             object: ImpactParams::default(),
             impact_duration: 5e-3,
+            impact_contact: None,
+            joint_elasticity: Some(JointElasticity::default()),
+            collision: CollisionThresholds::catching(),
             level: LevelConfig::default(),
         }
     }
@@ -281,6 +299,15 @@ impl CatcherConfig {
             1.0,
         )?;
         positive("catcher.impact_duration", self.impact_duration)?;
+        if let Some(law) = &self.impact_contact {
+            law.validate()?;
+            // Fails for a contact too plastic to end (restitution below 0.01).
+            ContactResponse::new(law, self.object.restitution.max(0.01))?;
+        }
+        if let Some(j) = &self.joint_elasticity {
+            j.validate()?;
+        }
+        self.collision.validate()?;
         self.level.validate()?;
         self.replan_period()?;
         Ok(())
@@ -535,6 +562,8 @@ pub struct Catcher {
     kmp_phase: f64,
     kmp_rate: f64,
     impact: Option<ImpactForecast>,
+    /// The contact law's scale-free impact, computed once from the configuration.
+    impact_response: Option<ContactResponse>,
     leveller: level::Leveller,
 }
 
@@ -585,6 +614,13 @@ impl Catcher {
             kmp_phase: 0.0,
             kmp_rate: 1.0,
             impact: None,
+            impact_response: match &config.impact_contact {
+                Some(law) => Some(ContactResponse::new(
+                    law,
+                    config.object.restitution.max(0.01),
+                )?),
+                None => None,
+            },
             leveller: level::Leveller::default(),
         })
     }
