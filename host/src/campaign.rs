@@ -214,14 +214,34 @@ pub fn run_campaign(
                 let condition = draw::draw(seed, i / m, duration);
                 let method = methods[i % m];
                 let scenario = condition.scenario(method);
-                let run = simulate_with(&scenario, config, Some(model.clone()), false)?;
+                let envelope = envelope.check(&scenario);
+                let id = run_id(condition.index, method);
+                let run = match simulate_with(&scenario, config, Some(model.clone()), false) {
+                    Err(SimError::Refused(_)) => {
+                        progress.inc(1);
+                        return Ok(RunRecord {
+                            id,
+                            condition,
+                            method,
+                            envelope,
+                            outcome: "refused",
+                            cause: Cause::Refused,
+                            f_max: 0.0,
+                            peak_tau_j: 0.0,
+                            impact_relative_velocity: None,
+                            end_slip_speed: 0.0,
+                            wall_time: 0.0,
+                        });
+                    }
+                    other => other?,
+                };
                 let cause = classify(&run);
                 progress.inc(1);
                 Ok(RunRecord {
-                    id: run_id(condition.index, method),
+                    id,
                     condition,
                     method,
-                    envelope: envelope.check(&scenario),
+                    envelope,
                     outcome: run.report().outcome().key(),
                     cause,
                     f_max: run.metrics.f_max,

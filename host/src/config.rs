@@ -41,6 +41,8 @@ use softcatch_core::control::DampingDesign;
 use softcatch_core::plan::PlanError;
 use softcatch_core::qp::SetupError;
 
+use crate::thresholds::DesignDrop;
+
 /// Errors of reading a configuration file; each names the file and what is wrong.
 #[derive(Debug)]
 pub enum ConfigError {
@@ -480,6 +482,10 @@ pub fn load(path: &Path, base: CatcherConfig) -> Result<CatcherConfig, ConfigErr
 /// cutoff_frequency = 1000.0    # Hz, the robot's torque low-pass (1000 = off)
 ///
 /// [robot.collision]            # Robot::set_collision_behavior, same for both phases
+/// from_forecast = true         # upper thresholds from the impact forecast (crate::thresholds)
+/// design_drop_height = 0.45    # m: the largest drop they are set for
+/// design_offset = 0.03         # m: its largest offset from the plate centre, per axis
+/// margin = 1.25                # factor on the forecast peaks
 /// lower_torque = [20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0]   # Nm: contact flags only
 /// upper_torque = [200.0, 200.0, 200.0, 200.0, 80.0, 80.0, 80.0]  # Nm: reflex above
 /// lower_force = [20.0, 20.0, 20.0, 25.0, 25.0, 25.0]            # N, Nm
@@ -527,6 +533,11 @@ pub struct CollisionConfig {
     pub lower_force: [f64; 6],
     /// Cartesian force/torque reflex thresholds, N and Nm.
     pub upper_force: [f64; 6],
+    /// Set the reflex thresholds from the impact forecast of this design drop once the arm is
+    /// at its catching pose ([`crate::thresholds`]), raising `upper_torque`/`upper_force` where
+    /// the design drop's impact needs more. Default: [`DesignDrop::default`] (0.45 m, 3 cm, ×1.25);
+    /// `from_forecast = false` keeps the configured ones.
+    pub from_forecast: Option<DesignDrop>,
 }
 
 impl CollisionConfig {
@@ -543,6 +554,7 @@ impl CollisionConfig {
             upper_torque: upper.joint_torque,
             lower_force: [20.0, 20.0, 20.0, 25.0, 25.0, 25.0],
             upper_force: upper.cartesian,
+            from_forecast: Some(DesignDrop::default()),
         }
     }
 }
@@ -608,6 +620,10 @@ struct CollisionSection {
     lower_force: Option<[f64; 6]>,
     #[serde(default, deserialize_with = "exact")]
     upper_force: Option<[f64; 6]>,
+    from_forecast: Option<bool>,
+    design_drop_height: Option<f64>,
+    design_offset: Option<f64>,
+    margin: Option<f64>,
 }
 
 /// Parses the `[robot]` section of a configuration (the rest is checked too: the same file
@@ -642,6 +658,13 @@ pub fn parse_robot(text: &str, origin: &str) -> Result<RobotConfig, ConfigError>
     set(&mut c.collision.upper_torque, k.upper_torque);
     set(&mut c.collision.lower_force, k.lower_force);
     set(&mut c.collision.upper_force, k.upper_force);
+    if k.from_forecast == Some(false) {
+        c.collision.from_forecast = None;
+    } else if let Some(d) = &mut c.collision.from_forecast {
+        set(&mut d.height, k.design_drop_height);
+        set(&mut d.offset, k.design_offset);
+        set(&mut d.margin, k.margin);
+    }
     c.validate().map_err(|message| ConfigError::Robot {
         path: origin.to_owned(),
         message,
@@ -730,6 +753,9 @@ impl RobotConfig {
                     ));
                 }
             }
+        }
+        if let Some(d) = &k.from_forecast {
+            d.validate().map_err(|e| format!("robot.collision: {e}"))?;
         }
         Ok(())
     }

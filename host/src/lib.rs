@@ -28,3 +28,4 @@ pub mod robot;
 pub mod sim;
 #[cfg(feature = "ipc")]
 pub mod sim_ipc;
+pub mod thresholds;

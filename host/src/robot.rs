@@ -625,6 +625,27 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
         .unwrap_or_else(|| softcatch_fixtures::plant::catch_pose(limits.model));
     move_to_start(&robot, limits, start_q, o.robot.start_speed, &stop)?;
     let state = robot.read_once().map_err(refused("read state"))?;
+    // 5b. The reflex thresholds from the impact forecast at the catching pose.
+    if let Some(design) = &o.robot.collision.from_forecast {
+        let at_pose = core_state(&tick.model, &state, &o.robot.ee_in_flange);
+        // The configured upper thresholds stay where the design drop needs no more.
+        let floor = softcatch_core::limits::CollisionThresholds {
+            joint_torque: k.upper_torque,
+            cartesian: k.upper_force,
+        };
+        let f = crate::thresholds::from_forecast(&tick.catcher, &at_pose, design, &floor)
+            .map_err(|e| RunError::Refused(format!("collision thresholds: {e}")))?;
+        robot
+            .set_collision_behavior_simple(
+                k.lower_torque,
+                f.thresholds.joint_torque,
+                k.lower_force,
+                f.thresholds.cartesian,
+            )
+            .map_err(refused("set collision behavior"))?;
+        tick.catcher.set_collision_thresholds(f.thresholds);
+        eprintln!("{f}");
+    }
     let start_error = state
         .q
         .iter()

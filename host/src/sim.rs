@@ -37,6 +37,8 @@ use softcatch_core::catcher::{
 };
 use softcatch_core::contact::ContactConfig;
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
+use softcatch_core::limits::CollisionThresholds;
+use softcatch_core::shock::{ContactLaw, JointElasticity};
 use softcatch_fixtures::ball::BallPreset;
 use softcatch_fixtures::joints::JointModel;
 use softcatch_fixtures::metrics::{self, Metrics, MetricsConfig, Sample};
@@ -49,6 +51,7 @@ pub use self::report::{
     ControllerReport, IpcFigures, Outcome, PlantEnd, PlantReport, Report, outcome,
 };
 use crate::learn::plot::{self, Line, Panel};
+use crate::thresholds::{self, DesignDrop, ForecastThresholds};
 
 /// The shipped post-catch model (learned from the committed demonstrations).
 pub const SHIPPED_MODEL: &str = include_str!("../../fixtures/models/post_catch.json");
@@ -236,6 +239,8 @@ pub enum SimError {
     Model(String),
     /// Writing an output failed.
     Output(String),
+    /// The drop was refused before its release: its impact forecast trips a reflex.
+    Refused(String),
 }
 
 impl std::fmt::Display for SimError {
@@ -245,6 +250,7 @@ impl std::fmt::Display for SimError {
             Self::Catcher(e) => write!(f, "{e}"),
             Self::Model(m) => write!(f, "model: {m}"),
             Self::Output(m) => write!(f, "output: {m}"),
+            Self::Refused(m) => write!(f, "refused before release: {m}"),
         }
     }
 }
@@ -325,6 +331,8 @@ pub struct SimRun {
     pub departure: Option<Departure>,
     /// Wall time of the simulation loop, s.
     pub wall_time: f64,
+    /// The collision thresholds the fixture's robot was given, from the impact forecast.
+    pub collision: ForecastThresholds,
 }
 
 fn check(name: &str, v: f64, lo: f64, hi: f64) -> Result<(), SimError> {
@@ -432,6 +440,21 @@ impl Scenario {
             ..config.contact
         };
         c.level.sensor_offset = plant.tool.sensor_in_ee();
+        // The forecast knows the ball's contact law and the joints, as it knows the mass.
+        c.impact_contact = Some(ContactLaw {
+            stiffness: plant.contact.stiffness,
+            exponent: plant.contact.exponent,
+        });
+        c.joint_elasticity = match plant.joints {
+            JointModel::Rigid => None,
+            JointModel::Elastic(e) => Some(JointElasticity {
+                stiffness: e.stiffness,
+                damping: e.damping,
+                motor_inertia: e.motor_inertia,
+                torque_gain: e.torque_gain,
+                motor_damping_ratio: e.motor_damping_ratio,
+            }),
+        };
         c
     }
 }
@@ -453,6 +476,47 @@ pub fn build_catcher(
     Ok(Box::new(
         Catcher::new(config, model).map_err(SimError::Catcher)?,
     ))
+}
+
+/// The robot's collision thresholds for `scenario` from `catcher`'s impact forecast at the
+/// catching pose, as `softcatch run` sets them (the default [`DesignDrop`], raising the fixed
+/// [`CollisionThresholds::catching`] where its impact needs more): written into `plant` and
+/// told to `catcher` (Idle). A drop whose own forecast trips them is refused before its
+/// release.
+pub fn forecast_setup(
+    scenario: &Scenario,
+    catcher: &mut Catcher,
+    plant: &mut PlantConfig,
+) -> Result<ForecastThresholds, SimError> {
+    let at_pose = Plant::new(*plant)
+        .map_err(|e| SimError::Scenario(format!("fixture: {e}")))?
+        .observation()
+        .robot;
+    let collision = thresholds::from_forecast(
+        catcher,
+        &at_pose,
+        &DesignDrop::default(),
+        &CollisionThresholds::catching(),
+    )
+    .map_err(SimError::Scenario)?;
+    plant.collision = collision.thresholds;
+    if !catcher.set_collision_thresholds(collision.thresholds) {
+        return Err(SimError::Scenario(
+            "the catcher took no thresholds (not idle)".into(),
+        ));
+    }
+    if let Some(trip) = thresholds::check_drop(
+        catcher,
+        &at_pose,
+        scenario.height,
+        (scenario.offset_x, scenario.offset_y),
+    ) {
+        return Err(SimError::Refused(format!(
+            "the forecast of this drop trips the robot's reflex ({}); {collision}",
+            thresholds::describe(&trip)
+        )));
+    }
+    Ok(collision)
 }
 
 /// Runs one catch with its per-tick log. `model` may be `None` for `FpIc`.
@@ -501,8 +565,9 @@ pub fn simulate_with(
     model: Option<Model>,
     log: bool,
 ) -> Result<SimRun, SimError> {
-    let plant_config = scenario.plant_config()?;
+    let mut plant_config = scenario.plant_config()?;
     let mut catcher = build_catcher(scenario, config, &plant_config, model)?;
+    let collision = forecast_setup(scenario, &mut catcher, &mut plant_config)?;
     let mut plant =
         Plant::new(plant_config).map_err(|e| SimError::Scenario(format!("fixture: {e}")))?;
     let d = scenario.disturbances;
@@ -595,6 +660,7 @@ pub fn simulate_with(
         end_slip_speed: slip_speed(&obs),
         departure,
         wall_time,
+        collision,
     })
 }
 
@@ -648,6 +714,7 @@ impl SimRun {
             controller: self.controller,
             wall_time: self.wall_time,
             ipc: None,
+            collision: Some(self.collision),
         }
     }
 

@@ -31,7 +31,7 @@ use std::time::Instant;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use softcatch_core::catcher::{
-    CatcherConfig, LogRecord, ObjectObservation, Phase, TickInput, TickOutput,
+    CatcherConfig, LogRecord, Method, ObjectObservation, Phase, TickInput, TickOutput,
 };
 use softcatch_core::plan::PlanStatus;
 use softcatch_core::predict::{Ballistic, GRAVITY};
@@ -118,7 +118,15 @@ pub fn run_fixture(
     input: impl Read,
     output: impl Write,
 ) -> Result<(), SimError> {
-    let plant_config = scenario.plant_config()?;
+    let mut plant_config = scenario.plant_config()?;
+    // The forecast's inputs are the scenario's (object, contact law, joints), not the post-catch
+    // model: the controller process, with its own configuration, sets the same thresholds.
+    let fp_ic = Scenario {
+        method: Method::FpIc,
+        ..*scenario
+    };
+    let mut forecaster = build_catcher(&fp_ic, &CatcherConfig::default(), &plant_config, None)?;
+    crate::sim::forecast_setup(scenario, &mut forecaster, &mut plant_config)?;
     let mut plant =
         Plant::new(plant_config).map_err(|e| SimError::Scenario(format!("fixture: {e}")))?;
     let channels = Channels::new(prefix, "softcatch-sim-fixture").map_err(ipc_err)?;
@@ -287,8 +295,9 @@ pub fn run_controller(
     prefix: &str,
     log_path: &Path,
 ) -> Result<Report, SimError> {
-    let plant_config = scenario.plant_config()?;
+    let mut plant_config = scenario.plant_config()?;
     let mut catcher = build_catcher(scenario, config, &plant_config, model)?;
+    let collision = crate::sim::forecast_setup(scenario, &mut catcher, &mut plant_config)?;
     let channels = Channels::new(prefix, "softcatch-sim-controller").map_err(ipc_err)?;
     let wrench_channel = channels.wrench().map_err(ipc_err)?;
     let object_channel = channels.object().map_err(ipc_err)?;
@@ -422,6 +431,7 @@ pub fn run_controller(
         plant,
         controller,
         wall_time: wall,
+        collision: Some(collision),
         ipc: Some(IpcFigures {
             prefix: prefix.to_owned(),
             ticks: tick_ns.len(),

@@ -121,6 +121,21 @@ fn each_method_prints_valid_json_with_every_field() {
         } else {
             assert!(plate < -0.05, "{method}: plate velocity {plate}");
         }
+        // The robot's reflex thresholds, from the forecast, never below the fixed ones.
+        let k = &v["collision_thresholds"];
+        let floor = softcatch_core::limits::CollisionThresholds::catching();
+        for (key, floor) in [
+            ("joint_torque_nm", &floor.joint_torque[..]),
+            ("cartesian", &floor.cartesian[..]),
+        ] {
+            let t = k[key]
+                .as_array()
+                .unwrap_or_else(|| panic!("{method}: {key}: {k}"));
+            assert_eq!(t.len(), floor.len());
+            for (t, f) in t.iter().zip(floor) {
+                assert!(t.as_f64().unwrap() >= *f, "{method}: {key} {t} below {f}");
+            }
+        }
         let csv = std::fs::read_to_string(out.join(format!("{method}_log.csv"))).unwrap();
         let mut lines = csv.lines();
         let header = lines.next().unwrap();
@@ -260,6 +275,43 @@ fn refused(args: &[&str], names: &[&str]) {
     for n in names {
         assert!(stderr.contains(n), "{args:?}: `{n}` not named in: {stderr}");
     }
+}
+
+#[test]
+fn a_drop_the_thresholds_were_not_set_for_is_refused_before_release() {
+    // The thresholds cover drops up to 0.45 m; the forecast of one from 0.8 m trips joint 2's.
+    let out = scratch("refused");
+    let dir = out.to_str().unwrap();
+    refused(
+        &["sim", "--height", "0.8", "--no-plots", "--out", dir],
+        &[
+            "refused before release",
+            "joint 2 external torque",
+            "collision threshold",
+            "from up to 0.45 m",
+        ],
+    );
+    assert!(
+        !out.join("vm-vic_log.csv").exists(),
+        "a refused drop wrote its log"
+    );
+    // At the design drop itself, off-centre, the ball is released and caught.
+    let o = softcatch(&[
+        "sim",
+        "--height",
+        "0.45",
+        "--offset-x",
+        "0.03",
+        "--offset-y",
+        "0.03",
+        "--json",
+        "--no-plots",
+        "--out",
+        dir,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["safety_stop"], false, "{v}");
 }
 
 #[test]

@@ -45,6 +45,9 @@ pub enum Cause {
     ControllerFault(&'static str),
     /// The run ended before the catch did; the catcher's phase then.
     Unfinished(Phase),
+    /// The drop was not released: its impact forecast trips the thresholds set from the
+    /// design drop (`crate::thresholds`).
+    Refused,
 }
 
 impl Cause {
@@ -70,6 +73,7 @@ impl Cause {
             Self::Unfinished(phase) => {
                 format!("unfinished/{}", format!("{phase:?}").to_lowercase())
             }
+            Self::Refused => "refused_before_release".into(),
         }
     }
 

@@ -10,12 +10,13 @@
 use std::fmt::{self, Write as _};
 
 use serde::{Deserialize, Serialize};
-use softcatch_core::catcher::{FaultReason, Phase, Status, TickOutput};
+use softcatch_core::catcher::{FaultReason, ForecastTrip, Phase, Status, TickOutput};
 use softcatch_core::types::JOINTS;
 use softcatch_fixtures::metrics::{Metrics, Sample};
 use softcatch_fixtures::{Observation, PlantConfig, RunStatus};
 
 use super::{Scenario, method_name};
+use crate::thresholds::ForecastThresholds;
 
 /// How the plant ended a run: its [`RunStatus`], the stop reason in words.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -140,8 +141,11 @@ pub struct ControllerReport {
     pub predicted_catch_time: Option<f64>,
     /// Predicted relative velocity (z) at contact of the last plan, m/s.
     pub predicted_relative_velocity: Option<f64>,
-    /// The impact forecast's largest |τ_i|/τ_max,i before contact, and its joint (1-based).
+    /// The impact forecast's largest measured-torque ratio |τ_J,i|/τ_max,i before contact,
+    /// and its joint (1-based).
     pub impact_forecast: Option<(f64, usize)>,
+    /// The first robot rule the last forecast before contact said the impact would trip.
+    pub impact_trip: Option<ForecastTrip>,
     /// Time the contact was declared, s.
     pub contact_time: Option<f64>,
     /// Time Hold was entered, s.
@@ -162,6 +166,7 @@ impl ControllerReport {
             }
             if let Some(i) = out.impact {
                 self.impact_forecast = Some((i.worst_ratio, i.worst_joint + 1));
+                self.impact_trip = i.trip;
             }
         }
         let first = |at: &mut Option<f64>, phase| {
@@ -406,6 +411,8 @@ pub struct Report {
     pub wall_time: f64,
     /// The data path's figures of a `--ipc` run.
     pub ipc: Option<IpcFigures>,
+    /// The collision thresholds the robot was given, from the impact forecast.
+    pub collision: Option<ForecastThresholds>,
 }
 
 impl Report {
@@ -450,6 +457,14 @@ impl Report {
             "fault": c.fault.map(|s| format!("{s:?}")),
             "predicted_rel_velocity_mps": json_number(c.predicted_relative_velocity),
             "impact_forecast_worst_ratio": json_number(c.impact_forecast.map(|f| f.0)),
+            "impact_forecast_trip": c.impact_trip.as_ref().map(crate::thresholds::describe),
+            "collision_thresholds": self.collision.map(|k| serde_json::json!({
+                "joint_torque_nm": k.thresholds.joint_torque,
+                "cartesian": k.thresholds.cartesian,
+                "design_drop_height_m": k.design.height,
+                "design_offset_m": k.design.offset,
+                "margin": k.design.margin,
+            })),
             "contact_declared_s": json_number(c.contact_time),
             "hold_s": json_number(c.hold_time),
             "wall_time_s": self.wall_time,
@@ -558,11 +573,17 @@ impl Report {
             rows.push((
                 "impact forecast (pre-catch)",
                 format!(
-                    "{} of τ_max on joint {joint}{}",
+                    "τ_J up to {} of τ_max on joint {joint}{}",
                     number(ratio, 2),
-                    if ratio > 1.0 { " — flagged" } else { "" }
+                    match &c.impact_trip {
+                        Some(t) => format!(" — would trip: {}", crate::thresholds::describe(t)),
+                        None => String::new(),
+                    }
                 ),
             ));
+        }
+        if let Some(k) = &self.collision {
+            rows.push(("reflexes", k.to_string()));
         }
         if let Some(ipc) = &self.ipc {
             rows.push((
@@ -768,6 +789,7 @@ mod tests {
             controller: holding(),
             wall_time: 0.05,
             ipc: None,
+            collision: None,
         };
         let table = report.table();
         println!("{table}");
