@@ -760,3 +760,27 @@ impl RobotConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_forecast_thresholds_are_on_by_default_and_configurable() {
+        let d = parse_robot("", "t.toml").unwrap();
+        assert_eq!(d.collision.from_forecast, Some(DesignDrop::default()));
+        let text =
+            "[robot.collision]\ndesign_drop_height = 0.3\ndesign_offset = 0.01\nmargin = 1.5\n";
+        let c = parse_robot(text, "t.toml").unwrap();
+        assert_eq!(
+            c.collision.from_forecast,
+            Some(DesignDrop {
+                height: 0.3,
+                offset: 0.01,
+                margin: 1.5
+            })
+        );
+        let off = parse_robot("[robot.collision]\nfrom_forecast = false\n", "t.toml").unwrap();
+        assert_eq!(off.collision.from_forecast, None);
+    }
+}

@@ -31,6 +31,15 @@ fn a_bad_robot_section_is_refused_by_key_before_connecting() {
             "upper_force[0]",
         ),
         ("[robot]\nstart_speeed = 0.1\n", "start_speeed"),
+        ("[robot.collision]\nmargin = 0.5\n", "margin"),
+        (
+            "[robot.collision]\ndesign_drop_height = -0.2\n",
+            "design_drop_height",
+        ),
+        (
+            "[robot.collision]\nfrom_forecast = \"yes\"\n",
+            "from_forecast",
+        ),
         (
             "[catcher]\npre_catch_stiffness = -5.0\n",
             "pre_catch_stiffness",
