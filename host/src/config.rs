@@ -30,7 +30,20 @@
 //! enabled = true
 //! frequency = 2.5                 # rad/s, the centring loop
 //! max_tilt = 0.05                 # rad
+//!
+//! [impact]                        # the impact forecast (softcatch_core::shock)
+//! contact_stiffness = 3.9e5       # N/m^n: the object's Hunt–Crossley law on the plate
+//! contact_exponent = 1.5          #   (without them: a half-sine of catcher.impact_duration)
+//! rigid_joints = false            # true: the forecast's joints are rigid
+//! joint_stiffness = [1.5e4, 1.5e4, 1.5e4, 1.5e4, 5e3, 5e3, 5e3]   # Nm/rad
+//! joint_damping = [42.4, 42.4, 42.4, 42.4, 14.1, 14.1, 14.1]      # Nm·s/rad
+//! motor_inertia = [0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1]             # kg·m², reflected
+//! torque_gain = 3.0               # the robot's joint torque loop
+//! motor_damping_ratio = 0.7
 //! ```
+//!
+//! `softcatch sim` tells the forecast the fixture's ball and joints; these keys are for a real
+//! robot, where both are assumptions until a recorded impact calibrates them.
 
 use std::fmt;
 use std::path::Path;
@@ -40,6 +53,7 @@ use softcatch_core::catcher::{CatcherConfig, CatcherError};
 use softcatch_core::control::DampingDesign;
 use softcatch_core::plan::PlanError;
 use softcatch_core::qp::SetupError;
+use softcatch_core::shock::{ContactLaw, JointElasticity};
 
 use crate::thresholds::DesignDrop;
 
@@ -150,9 +164,27 @@ struct File {
     #[serde(default)]
     level: LevelSection,
     #[serde(default)]
+    impact: ImpactSection,
+    #[serde(default)]
     robot: RobotSection,
     #[serde(default)]
     ball: BallSection,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImpactSection {
+    contact_stiffness: Option<f64>,
+    contact_exponent: Option<f64>,
+    rigid_joints: Option<bool>,
+    #[serde(default, deserialize_with = "exact")]
+    joint_stiffness: Option<[f64; 7]>,
+    #[serde(default, deserialize_with = "exact")]
+    joint_damping: Option<[f64; 7]>,
+    #[serde(default, deserialize_with = "exact")]
+    motor_inertia: Option<[f64; 7]>,
+    torque_gain: Option<f64>,
+    motor_damping_ratio: Option<f64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -403,6 +435,35 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     set(&mut c.impact_duration, k.impact_duration);
     set(&mut c.object.object_mass, k.object_mass);
     set(&mut c.object.restitution, k.restitution);
+    let i = &file.impact;
+    match (i.contact_stiffness, i.contact_exponent) {
+        (None, None) => {}
+        (stiffness, exponent) => {
+            let law = c.impact_contact.get_or_insert(ContactLaw {
+                stiffness: f64::NAN,
+                exponent: 1.5,
+            });
+            set(&mut law.stiffness, stiffness);
+            set(&mut law.exponent, exponent);
+        }
+    }
+    let joint_keys = i.joint_stiffness.is_some()
+        || i.joint_damping.is_some()
+        || i.motor_inertia.is_some()
+        || i.torque_gain.is_some()
+        || i.motor_damping_ratio.is_some();
+    if i.rigid_joints == Some(true) {
+        c.joint_elasticity = None;
+    } else if joint_keys || i.rigid_joints == Some(false) {
+        let j = c
+            .joint_elasticity
+            .get_or_insert_with(JointElasticity::default);
+        set(&mut j.stiffness, i.joint_stiffness);
+        set(&mut j.damping, i.joint_damping);
+        set(&mut j.motor_inertia, i.motor_inertia);
+        set(&mut j.torque_gain, i.torque_gain);
+        set(&mut j.motor_damping_ratio, i.motor_damping_ratio);
+    }
     let l = &file.level;
     set(&mut c.level.enabled, l.enabled);
     set(&mut c.level.frequency, l.frequency);
@@ -782,5 +843,45 @@ mod tests {
         );
         let off = parse_robot("[robot.collision]\nfrom_forecast = false\n", "t.toml").unwrap();
         assert_eq!(off.collision.from_forecast, None);
+    }
+
+    #[test]
+    fn the_impact_section_sets_the_forecasts_contact_and_joints() {
+        let base = CatcherConfig::default();
+        let text = "[impact]\ncontact_stiffness = 4e4\ncontact_exponent = 1.5\ntorque_gain = 2.0\n";
+        let c = parse(text, "t.toml", base).unwrap();
+        assert_eq!(
+            c.impact_contact,
+            Some(ContactLaw {
+                stiffness: 4e4,
+                exponent: 1.5
+            })
+        );
+        assert_eq!(c.joint_elasticity.map(|j| j.torque_gain), Some(2.0));
+        let rigid = parse("[impact]\nrigid_joints = true\n", "t.toml", base).unwrap();
+        assert_eq!(rigid.joint_elasticity, None);
+        // Untouched without the section.
+        assert_eq!(parse("", "t.toml", base).unwrap(), base);
+        for (text, key) in [
+            (
+                "[impact]\ncontact_exponent = 1.5\n",
+                "contact_law.stiffness",
+            ),
+            (
+                "[impact]\ncontact_stiffness = 4e4\ncontact_exponent = 5\n",
+                "contact_law.exponent",
+            ),
+            (
+                "[impact]\njoint_stiffness = [1.0, 2.0]\n",
+                "joint_stiffness",
+            ),
+            (
+                "[impact]\nmotor_inertia = [0.3, 0.3, 0.3, -0.3, 0.1, 0.1, 0.1]\n",
+                "motor_inertia",
+            ),
+        ] {
+            let e = parse(text, "t.toml", base).unwrap_err().to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
     }
 }

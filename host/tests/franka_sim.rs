@@ -381,6 +381,14 @@ fn holds_the_start_pose_for_two_seconds() {
     let r = run("sim-hold", Sensor::Live, &["--duration", "2"]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     r.assert_no_reflex();
+    // The reflex thresholds were set from the impact forecast at the catching pose, and said.
+    assert!(
+        r.stderr
+            .contains("collision thresholds from the impact forecast")
+            && r.stderr.contains("from up to 0.45 m"),
+        "{}",
+        r.stderr
+    );
     assert_eq!(r.report["fault"], serde_json::Value::Null);
     assert_eq!(r.report["final_phase"], "Idle");
     let robot_time = r.report["robot_time_s"].as_f64().unwrap();
