@@ -164,7 +164,7 @@ impl Campaign {
             if n == 0 {
                 "—".to_owned()
             } else {
-                format!("{} %", number(100.0 * k as f64 / n as f64, 1))
+                format!("{} %", number(100.0 * k as f64 / n as f64, 2))
             }
         };
         for (m, t) in &tallies {
@@ -177,13 +177,13 @@ impl Campaign {
                 t.runs,
                 t.caught,
                 rate(t.caught, t.runs),
-                number(100.0 * lo, 1),
-                number(100.0 * hi, 1),
+                number(100.0 * lo, 2),
+                number(100.0 * hi, 2),
                 t.envelope_runs,
                 t.envelope_caught,
                 rate(t.envelope_caught, t.envelope_runs),
-                number(100.0 * elo, 1),
-                number(100.0 * ehi, 1),
+                number(100.0 * elo, 2),
+                number(100.0 * ehi, 2),
             );
         }
         let mut causes: Vec<&String> = tallies

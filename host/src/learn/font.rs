@@ -20,6 +20,11 @@ fn glyph(c: char) -> [u8; 7] {
         '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
         '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02],
         ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08],
+        '[' => [0x0E, 0x08, 0x08, 0x08, 0x08, 0x08, 0x0E],
+        ']' => [0x0E, 0x02, 0x02, 0x02, 0x02, 0x02, 0x0E],
+        '%' => [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03],
+        '_' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F],
+        '|' => [0x04, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
         '/' => [0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00],
         ':' => [0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00],
         '=' => [0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00],
@@ -72,6 +77,30 @@ pub fn render(text: &str, (x, y): (i32, i32), scale: i32, mut put: impl FnMut(i3
                         }
                     }
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_character_of_the_figures_labels_has_a_glyph() {
+        // The axis names and titles the figures use (grep `x_label`, `y_label`, `title`).
+        let labels = [
+            "caught [%]",
+            "F_max [N]",
+            "|tau|/tau_max",
+            "v_z [m/s]",
+            "K_z [N/m]",
+            "TIME SINCE CONTACT (S)",
+            "F_max distribution per method (20 N bins)",
+        ];
+        for label in labels {
+            for c in label.chars().filter(|c| *c != ' ') {
+                assert_ne!(glyph(c), [0; 7], "{c:?} of {label:?} has no glyph");
             }
         }
     }
