@@ -42,8 +42,8 @@ use franka::{
     RealtimeConfig, Robot, RobotMode, RobotOptions, Torques,
 };
 use softcatch_core::catcher::{
-    Catcher, CatcherConfig, FaultReason, Method, ObjectObservation, Phase, Status, TickInput,
-    TickOutput,
+    Catcher, CatcherConfig, FaultReason, ForecastTrip, Method, ObjectObservation, Phase, Status,
+    TickInput, TickOutput,
 };
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_core::limits::{RobotLimits, RobotModel};
@@ -256,6 +256,11 @@ pub struct RunReport {
     pub final_mode: String,
     /// Largest |q − start_q| when the loop started, rad.
     pub start_error: f64,
+    /// The reflex thresholds set from the impact forecast, as printed (`None`: the configured
+    /// ones, `from_forecast = false`).
+    pub collision_thresholds: Option<String>,
+    /// The rule the last forecast before contact said the impact would trip, if any.
+    pub impact_forecast_trip: Option<String>,
 }
 
 impl RunReport {
@@ -291,6 +296,8 @@ impl RunReport {
             "reflexes": self.reflexes,
             "final_mode": self.final_mode,
             "start_error_rad": self.start_error,
+            "collision_thresholds": self.collision_thresholds,
+            "impact_forecast_trip": self.impact_forecast_trip,
         })
     }
 }
@@ -626,6 +633,7 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     move_to_start(&robot, limits, start_q, o.robot.start_speed, &stop)?;
     let state = robot.read_once().map_err(refused("read state"))?;
     // 5b. The reflex thresholds from the impact forecast at the catching pose.
+    let mut thresholds_said = None;
     if let Some(design) = &o.robot.collision.from_forecast {
         let at_pose = core_state(&tick.model, &state, &o.robot.ee_in_flange);
         // The configured upper thresholds stay where the design drop needs no more.
@@ -645,6 +653,7 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
             .map_err(refused("set collision behavior"))?;
         tick.catcher.set_collision_thresholds(f.thresholds);
         eprintln!("{f}");
+        thresholds_said = Some(f.to_string());
     }
     let start_error = state
         .q
@@ -680,6 +689,7 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     report.reflexes = reflexes;
     report.final_mode = final_mode;
     report.start_error = start_error;
+    report.collision_thresholds = thresholds_said;
     Ok(report)
 }
 
@@ -742,6 +752,9 @@ pub struct ControlTick {
     clock: MonotonicClock,
     timing: Timing,
     out: TickOutput,
+    /// The last PreCatch forecast's trip (reported, not acted on: the catcher's plan is already
+    /// its softest meeting).
+    impact_trip: Option<ForecastTrip>,
     wrench: Option<WrenchSample>,
     tracked: Option<softcatch_shm::ObjectObservation>,
     trigger: Option<ObjectObservation>,
@@ -821,6 +834,7 @@ impl ControlTick {
                 ticks: 0,
             },
             out: TickOutput::default(),
+            impact_trip: None,
             wrench: None,
             tracked: None,
             trigger: None,
@@ -942,6 +956,11 @@ impl ControlTick {
         if let Status::Fault(reason) = status {
             self.fault.get_or_insert(reason);
         }
+        if self.out.phase == Phase::PreCatch
+            && let Some(i) = self.out.impact
+        {
+            self.impact_trip = i.trip;
+        }
 
         let elapsed = t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
         let record = controller_log(&self.out.log, &s.ee_pose.orientation, now_ns, elapsed);
@@ -1013,6 +1032,8 @@ impl ControlTick {
             reflexes: Vec::new(),
             final_mode: String::new(),
             start_error: 0.0,
+            collision_thresholds: None,
+            impact_forecast_trip: self.impact_trip.as_ref().map(crate::thresholds::describe),
         }
     }
 }

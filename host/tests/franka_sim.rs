@@ -389,6 +389,13 @@ fn holds_the_start_pose_for_two_seconds() {
         "{}",
         r.stderr
     );
+    assert!(
+        r.report["collision_thresholds"]
+            .as_str()
+            .is_some_and(|t| t.contains("impact forecast")),
+        "{}",
+        r.report
+    );
     assert_eq!(r.report["fault"], serde_json::Value::Null);
     assert_eq!(r.report["final_phase"], "Idle");
     let robot_time = r.report["robot_time_s"].as_f64().unwrap();
