@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use softcatch_core::catcher::{CatcherConfig, Method};
 use softcatch_core::limits::RobotLimits;
 use softcatch_fixtures::ball::BallPreset;
-use softcatch_fixtures::joints::{ElasticJoints, JointModel};
+use softcatch_fixtures::joints::{ElasticJoints, ElasticJointsExt, JointModel};
 use softcatch_fixtures::sensor::NetFtFilter;
 use softcatch_host::cli::Arm;
 use softcatch_host::experiment;

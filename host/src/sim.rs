@@ -38,7 +38,7 @@ use softcatch_core::catcher::{
 use softcatch_core::contact::ContactConfig;
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
 use softcatch_core::limits::CollisionThresholds;
-use softcatch_core::shock::{ContactLaw, JointElasticity};
+use softcatch_core::shock::ContactLaw;
 use softcatch_fixtures::ball::BallPreset;
 use softcatch_fixtures::joints::JointModel;
 use softcatch_fixtures::metrics::{self, Metrics, MetricsConfig, Sample};
@@ -447,13 +447,7 @@ impl Scenario {
         });
         c.joint_elasticity = match plant.joints {
             JointModel::Rigid => None,
-            JointModel::Elastic(e) => Some(JointElasticity {
-                stiffness: e.stiffness,
-                damping: e.damping,
-                motor_inertia: e.motor_inertia,
-                torque_gain: e.torque_gain,
-                motor_damping_ratio: e.motor_damping_ratio,
-            }),
+            JointModel::Elastic(e) => Some(e),
         };
         c
     }

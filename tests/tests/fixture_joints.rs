@@ -3,7 +3,7 @@
 
 use softcatch_core::Vector7;
 use softcatch_core::limits::CONTROL_PERIOD;
-use softcatch_fixtures::joints::{ElasticJoint, ElasticJoints, JointModel};
+use softcatch_fixtures::joints::{ElasticJoint, ElasticJoints, ElasticJointsExt, JointModel};
 use softcatch_fixtures::scenario::JointHold;
 use softcatch_fixtures::{Plant, PlantConfig, RunStatus, StopReason};
 

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use softcatch_fixtures::ball::BallPreset;
-use softcatch_fixtures::joints::{ElasticJoints, JointModel};
+use softcatch_fixtures::joints::{ElasticJoints, ElasticJointsExt, JointModel};
 use softcatch_fixtures::sensor::NetFtFilter;
 
 use super::{Disturbances, Scenario, SimError, method_from_name, method_name};
