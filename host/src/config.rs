@@ -596,7 +596,9 @@ pub struct CollisionConfig {
     pub upper_force: [f64; 6],
     /// Set the reflex thresholds from the impact forecast of this design drop once the arm is
     /// at its catching pose ([`crate::thresholds`]), raising `upper_torque`/`upper_force` where
-    /// the design drop's impact needs more. Default: [`DesignDrop::default`] (0.45 m, 3 cm, ×1.25);
+    /// the design drop's impact needs more — when the configuration gives the object's contact
+    /// law (`[impact] contact_stiffness`, `contact_exponent`); without it the forecast's assumed
+    /// pulse over-predicts and the configured thresholds stay. Default: [`DesignDrop::default`] (0.45 m, 3 cm, ×1.25);
     /// `from_forecast = false` keeps the configured ones.
     pub from_forecast: Option<DesignDrop>,
 }

@@ -634,7 +634,14 @@ pub fn run(options: RunOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunE
     let state = robot.read_once().map_err(refused("read state"))?;
     // 5b. The reflex thresholds from the impact forecast at the catching pose.
     let mut thresholds_said = None;
-    if let Some(design) = &o.robot.collision.from_forecast {
+    if o.robot.collision.from_forecast.is_some() && tick.catcher.config().impact_contact.is_none() {
+        // Without the object's law the forecast's assumed pulse over-predicts: keep the
+        // configured thresholds rather than raise them on a guess.
+        eprintln!(
+            "collision thresholds as configured: setting them from the impact forecast needs the \
+             object's contact law ([impact] contact_stiffness, contact_exponent)"
+        );
+    } else if let Some(design) = &o.robot.collision.from_forecast {
         let at_pose = core_state(&tick.model, &state, &o.robot.ee_in_flange);
         // The configured upper thresholds stay where the design drop needs no more.
         let floor = softcatch_core::limits::CollisionThresholds {
