@@ -95,7 +95,7 @@ impl fmt::Display for ConfigError {
         match self {
             Self::Read { path, source } => write!(f, "cannot read config file {path}: {source}"),
             Self::Parse { path, message } => write!(f, "config file {path}: {message}"),
-            Self::Invalid { path, source } => match planner_key(source) {
+            Self::Invalid { path, source } => match planner_key(source).or(impact_key(source)) {
                 Some(key) => write!(f, "config file {path}: {source} (key `{key}`)"),
                 None => write!(f, "config file {path}: {source}"),
             },
@@ -105,6 +105,24 @@ impl fmt::Display for ConfigError {
 }
 
 impl std::error::Error for ConfigError {}
+
+/// The `[impact]` key behind an error of the forecast's contact law or joints, which the core
+/// names by its own fields (`contact_law.exponent`, `joint_elasticity.stiffness`).
+fn impact_key(e: &CatcherError) -> Option<&'static str> {
+    let CatcherError::Invalid(i) = e else {
+        return None;
+    };
+    Some(match i.field() {
+        "contact_law.stiffness" => "impact.contact_stiffness",
+        "contact_law.exponent" => "impact.contact_exponent",
+        "joint_elasticity.stiffness" => "impact.joint_stiffness",
+        "joint_elasticity.damping" => "impact.joint_damping",
+        "joint_elasticity.motor_inertia" => "impact.motor_inertia",
+        "joint_elasticity.torque_gain" => "impact.torque_gain",
+        "joint_elasticity.motor_damping_ratio" => "impact.motor_damping_ratio",
+        _ => return None,
+    })
+}
 
 /// The file's key behind a planner axis error: the core names the axis's own fields
 /// (`axis rx: limits.velocity_max`), the file sets them through shared keys
