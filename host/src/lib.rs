@@ -3,6 +3,7 @@
 //! - [`learn`]: the offline learning chain from human demonstrations to a model file.
 //! - [`cli`]: argument types shared by several subcommands.
 //! - [`config`]: the controller configuration file (TOML).
+//! - [`crosscheck`]: the franka-sim catch scene's description, run configuration and metrics.
 //! - [`sim`]: one simulated catch on the fixture, its log, metrics and figures.
 //! - [`experiment`]: the paper's study and parameter sweeps over simulated catches.
 //! - [`campaign`]: `softcatch campaign`, a Monte-Carlo reliability campaign on the fixture.
@@ -17,6 +18,7 @@
 pub mod campaign;
 pub mod cli;
 pub mod config;
+pub mod crosscheck;
 pub mod experiment;
 pub mod learn;
 #[cfg(feature = "ipc")]

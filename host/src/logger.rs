@@ -20,12 +20,14 @@ use softcatch_shm::ipc::{Channels, Subscriber, Wake, ZeroCopySend};
 use softcatch_shm::{ControllerLog, Message, WrenchSample};
 
 /// When the logger stops.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct LogSettings {
     /// Longest recording, if any.
     pub duration: Option<Duration>,
     /// Stop once the controller log has been silent this long after its first record.
     pub until_silent: Duration,
+    /// Stop (writing everything received so far) once this is set, e.g. by Ctrl-C.
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 /// What one channel's recording got.
@@ -190,7 +192,11 @@ pub fn record(
         if let Some(w) = &mut wrench {
             w.drain()?;
         }
-        if settings.duration.is_some_and(|d| now - start >= d) {
+        if settings.duration.is_some_and(|d| now - start >= d)
+            || settings
+                .stop
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+        {
             break;
         }
         if wake == Wake::Silent && last_record.is_some_and(|t| now - t >= settings.until_silent) {

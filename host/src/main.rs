@@ -121,10 +121,11 @@ enum Command {
     },
     /// Stream an ATI Net F/T box (RDT over UDP) and print the rate, the losses and the latest
     /// wrench once per second; built with the `ipc` feature, also publish every sample on the
-    /// shared-memory wrench channel.
+    /// shared-memory wrench channel. Ctrl-C or SIGTERM stops the stream cleanly.
     Netft(NetftArgs),
     /// Record the controller log channel (and optionally the wrench channel) to CSV, every
-    /// record in order, losses counted and reported (`ipc` builds only).
+    /// record in order, losses counted and reported (`ipc` builds only); Ctrl-C or SIGTERM ends
+    /// the recording cleanly.
     Log(LogArgs),
     /// Catch on a Franka robot (`robot` builds): connect over FCI, set the collision
     /// thresholds and load, move gently to the start pose, then run the 1 kHz torque loop with
@@ -139,6 +140,73 @@ enum Command {
     /// `run` with `--config fixtures/franka-sim/dry-run.toml` (a massless plate) beside it, or
     /// the plate's own inertia, which a constant reading never shows, looks like a contact.
     FakeWrench(FakeWrenchArgs),
+    /// Describe the franka-sim catch scene of a drop (JSON on stdout: posture, tool, load,
+    /// ball and its fixed-plate impact) and write the `run` configuration for it
+    /// (`fixtures/franka-sim/catch` calls this).
+    #[command(hide = true)]
+    Scene(SceneArgs),
+    /// The paper's metrics of a recorded trace (the franka-sim catch scene's schema,
+    /// `softcatch_host::crosscheck::TRACE_COLUMNS`), by the fixture's metric code: one JSON
+    /// object with the field names of `sim --json`.
+    Metrics {
+        /// The trace (CSV with a header line).
+        #[arg(long)]
+        trace: PathBuf,
+        /// Mass of the ball, kg.
+        #[arg(long)]
+        ball_mass: f64,
+    },
+}
+
+#[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
+struct SceneArgs {
+    /// Drop height: the ball's lowest point above the plate, m.
+    #[arg(long, default_value_t = Scenario::default().height)]
+    height: f64,
+    /// Ball preset.
+    #[arg(long, value_enum, default_value_t = BallArg::Rubber)]
+    ball: BallArg,
+    /// Release point relative to the plate centre along the base x axis, m.
+    #[arg(long, default_value_t = 0.0)]
+    offset_x: f64,
+    /// Release point relative to the plate centre along the base y axis, m.
+    #[arg(long, default_value_t = 0.0)]
+    offset_y: f64,
+    /// Also write the `softcatch run` configuration for this ball and plate here (TOML).
+    #[arg(long)]
+    run_config: Option<PathBuf>,
+}
+
+fn run_scene(a: &SceneArgs) -> Result<(), Box<dyn std::error::Error>> {
+    let scenario = Scenario {
+        robot: softcatch_core::limits::RobotModel::Fr3,
+        height: a.height,
+        offset_x: a.offset_x,
+        offset_y: a.offset_y,
+        ..Scenario::default()
+    }
+    .with_ball(a.ball.into());
+    let scene = softcatch_host::crosscheck::scene(&scenario)?;
+    if let Some(path) = &a.run_config {
+        std::fs::write(path, softcatch_host::crosscheck::run_config(&scenario)?)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    println!("{scene}");
+    Ok(())
+}
+
+fn run_metrics(trace: &Path, ball_mass: f64) -> Result<(), Box<dyn std::error::Error>> {
+    use softcatch_host::crosscheck::{read_trace, trace_report};
+    let text = std::fs::read_to_string(trace)
+        .map_err(|e| format!("cannot read {}: {e}", trace.display()))?;
+    let t = read_trace(&text).map_err(|e| format!("{}: {e}", trace.display()))?;
+    let report = trace_report(&t, ball_mass).map_err(|e| format!("{}: {e}", trace.display()))?;
+    let mut fields = report.json_fields();
+    fields.insert("samples".into(), t.samples.len().into());
+    fields.insert("end_time_s".into(), report.end_time.into());
+    println!("{}", serde_json::Value::Object(fields));
+    Ok(())
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -368,6 +436,9 @@ fn run_fake_wrench(_: &FakeWrenchArgs) -> Result<(), Box<dyn std::error::Error>>
 #[derive(Debug, clap::Args)]
 #[command(allow_negative_numbers = true)]
 struct SimArgs {
+    /// The arm: inertials, limits and catching pose of the fixture and the controller.
+    #[arg(long, value_enum, default_value_t = Arm::Panda)]
+    robot: Arm,
     /// Drop height: the ball's lowest point above the plate, m.
     #[arg(long, default_value_t = Scenario::default().height)]
     height: f64,
@@ -466,6 +537,7 @@ impl SimArgs {
             .unwrap_or_default();
         let mut s = Scenario {
             method: self.method.into(),
+            robot: self.robot.into(),
             height: self.height,
             joints: self.joints.model(self.joint_stiffness),
             ft_filter: self.ft_filter,
@@ -513,6 +585,12 @@ fn run_sim_ipc(
         .out
         .join(format!("{}_ipc_log.csv", method_name(scenario.method)));
     let mut args: Vec<String> = vec![
+        "--robot".into(),
+        match scenario.robot {
+            softcatch_core::limits::RobotModel::Panda => "panda",
+            softcatch_core::limits::RobotModel::Fr3 => "fr3",
+        }
+        .into(),
         "--method".into(),
         method_name(scenario.method).into(),
         "--ball".into(),
@@ -989,7 +1067,13 @@ struct LogArgs {
 #[cfg(feature = "ipc")]
 fn run_log(a: &LogArgs) -> Result<(), Box<dyn std::error::Error>> {
     use softcatch_host::logger::{LogSettings, record};
+    // Ctrl-C and SIGTERM end the recording cleanly: the files are complete and the
+    // subscribers dropped.
+    static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed))
+        .map_err(|e| format!("cannot install the Ctrl-C handler: {e}"))?;
     let settings = LogSettings {
+        stop: Some(&STOP),
         duration: a
             .duration
             .map(|d| positive_seconds("--duration", d))
@@ -1090,6 +1174,15 @@ fn run_netft(a: &NetftArgs) -> Result<(), Box<dyn std::error::Error>> {
         "built without the ipc feature: printing only, nothing is published (prefix {} unused)",
         a.prefix
     );
+    // Ctrl-C and SIGTERM end the stream cleanly: the box is told to stop and the channel's
+    // publisher is dropped, so its shared-memory service goes with it.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    #[cfg(feature = "ipc")]
+    {
+        let flag = std::sync::Arc::clone(&stop);
+        ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
+            .map_err(|e| format!("cannot install the Ctrl-C handler: {e}"))?;
+    }
     let mut client = NetFtClient::connect(settings)?;
     if a.tare {
         client.tare()?;
@@ -1114,7 +1207,8 @@ fn run_netft(a: &NetftArgs) -> Result<(), Box<dyn std::error::Error>> {
         #[cfg(not(feature = "ipc"))]
         let _ = sample;
         let now = Instant::now();
-        let finished = end.is_some_and(|e| now >= e);
+        let finished =
+            end.is_some_and(|e| now >= e) || stop.load(std::sync::atomic::Ordering::Relaxed);
         if now >= report_at || finished {
             let seconds = (now - window_start).as_secs_f64();
             let counters = client.counters();
@@ -1192,6 +1286,8 @@ fn main() -> ExitCode {
         ),
         Command::Netft(args) => failed("netft", run_netft(&args)),
         Command::Log(args) => failed("log", run_log(&args)),
+        Command::Scene(args) => failed("scene", run_scene(&args)),
+        Command::Metrics { trace, ball_mass } => failed("metrics", run_metrics(&trace, ball_mass)),
         Command::Run(args) => run_robot(&args),
         Command::FakeWrench(args) => failed("fake-wrench", run_fake_wrench(&args)),
     }

@@ -37,13 +37,13 @@ use softcatch_core::catcher::{
 };
 use softcatch_core::contact::ContactConfig;
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
-use softcatch_core::limits::CollisionThresholds;
+use softcatch_core::limits::{CollisionThresholds, RobotLimits, RobotModel};
 use softcatch_core::shock::ContactLaw;
 use softcatch_fixtures::ball::BallPreset;
 use softcatch_fixtures::joints::JointModel;
 use softcatch_fixtures::metrics::{self, Metrics, MetricsConfig, Sample};
 use softcatch_fixtures::panda::ModelScale;
-use softcatch_fixtures::plant::JointFriction;
+use softcatch_fixtures::plant::{JointFriction, catch_pose};
 use softcatch_fixtures::sensor::NetFtFilter;
 use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
 
@@ -62,6 +62,9 @@ pub const SHIPPED_MODEL: &str = include_str!("../../fixtures/models/post_catch.j
 pub struct Scenario {
     /// Catching method.
     pub method: Method,
+    /// The arm: its inertials, limits and catching pose (plant and controller). Default
+    /// Panda.
+    pub robot: RobotModel,
     /// Drop height: ball's lowest point above the plate, m. Default 0.27 (paper).
     pub height: f64,
     /// The ball preset: its contact law's exponent and friction, its inertia; the four fields
@@ -210,6 +213,7 @@ impl Default for Scenario {
         let p = PlantConfig::default();
         Self {
             method: Method::VmVic,
+            robot: RobotModel::Panda,
             height: 0.27,
             ball: BallPreset::Rubber,
             ball_mass: p.ball.mass,
@@ -392,6 +396,8 @@ impl Scenario {
         self.validate()?;
         let mut p = PlantConfig {
             seed: self.seed,
+            limits: *RobotLimits::for_model(self.robot),
+            q0: catch_pose(self.robot).into(),
             ..PlantConfig::default()
         };
         p.ball = self.ball.ball();
@@ -416,8 +422,11 @@ impl Scenario {
                 ..NOMINAL_FRICTION
             };
         }
-        let model =
-            softcatch_fixtures::panda::ArmModel::panda(&p.tool.load(), &p.tool.ee_in_flange());
+        let model = softcatch_fixtures::panda::ArmModel::for_model(
+            self.robot,
+            &p.tool.load(),
+            &p.tool.ee_in_flange(),
+        );
         let plate = model.kinematics(&p.q0).ee.translation.vector;
         p.ball0.position =
             plate + Vector3::new(self.offset_x, self.offset_y, self.height + self.ball_radius);
@@ -430,6 +439,7 @@ impl Scenario {
     pub fn catcher_config(&self, config: &CatcherConfig, plant: &PlantConfig) -> CatcherConfig {
         let mut c = *config;
         c.method = self.method;
+        c.controller.limits = plant.limits;
         c.object.object_mass = self.ball_mass;
         c.object.restitution = self.restitution;
         c.planner.object_radius = self.ball_radius;
@@ -641,7 +651,10 @@ pub fn simulate_with(
         &samples,
         scenario.ball_mass,
         obs.status,
-        &MetricsConfig::default(),
+        &MetricsConfig {
+            limits: plant_config.limits,
+            ..MetricsConfig::default()
+        },
     )
     .map_err(|e| SimError::Output(format!("metrics: {e}")))?;
     Ok(SimRun {
@@ -820,7 +833,7 @@ impl SimRun {
                 markers: mark(catch, &|r| r.desired_position.z),
             },
         ];
-        let limits = softcatch_core::limits::RobotLimits::PANDA.joint.tau_max;
+        let limits = RobotLimits::for_model(self.scenario.robot).joint.tau_max;
         let colors = [
             plot::BLUE,
             plot::ORANGE,

@@ -198,7 +198,10 @@ pub fn run_fixture(
         &samples,
         scenario.ball_mass,
         last.status,
-        &MetricsConfig::default(),
+        &MetricsConfig {
+            limits: plant_config.limits,
+            ..MetricsConfig::default()
+        },
     )
     .map_err(|e| SimError::Output(format!("metrics: {e}")))?;
     let report = PlantReport::new(&m, &samples, last, &plant_config);

@@ -12,6 +12,7 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+use softcatch_core::limits::RobotModel;
 use softcatch_fixtures::ball::BallPreset;
 use softcatch_fixtures::joints::{ElasticJoints, ElasticJointsExt, JointModel};
 use softcatch_fixtures::sensor::NetFtFilter;
@@ -20,6 +21,10 @@ use super::{Disturbances, Scenario, SimError, method_from_name, method_name};
 
 /// Version of the file layout.
 pub const REPLAY_VERSION: u32 = 1;
+
+fn panda() -> String {
+    "panda".to_owned()
+}
 
 /// The file's contents.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,6 +35,9 @@ struct ReplayFile {
     #[serde(default)]
     origin: String,
     method: String,
+    /// `panda` or `fr3`; files from before the field are Panda runs.
+    #[serde(default = "panda")]
+    robot: String,
     #[serde(with = "exact")]
     height: f64,
     ball: String,
@@ -108,6 +116,11 @@ pub fn to_json(scenario: &Scenario, origin: &str) -> String {
         version: REPLAY_VERSION,
         origin: origin.to_owned(),
         method: method_name(s.method).to_owned(),
+        robot: match s.robot {
+            RobotModel::Panda => "panda",
+            RobotModel::Fr3 => "fr3",
+        }
+        .to_owned(),
         height: s.height,
         ball: s.ball.name().to_owned(),
         ball_mass: s.ball_mass,
@@ -149,8 +162,14 @@ pub fn from_json(text: &str) -> Result<Scenario, SimError> {
     };
     let ft_filter = NetFtFilter::from_name(&f.ft_filter)
         .ok_or_else(|| bad(format!("`ft_filter` = {:?}", f.ft_filter)))?;
+    let robot = match f.robot.as_str() {
+        "panda" => RobotModel::Panda,
+        "fr3" => RobotModel::Fr3,
+        other => return Err(bad(format!("`robot` = {other:?}: panda or fr3"))),
+    };
     let scenario = Scenario {
         method,
+        robot,
         height: f.height,
         ball,
         ball_mass: f.ball_mass,

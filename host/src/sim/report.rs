@@ -102,6 +102,13 @@ impl PlantReport {
             end_time: last.robot.time,
             ball_left_plate,
             ball_above_plate: ball_above_plate(last, plant),
+            ..Self::from_metrics(metrics)
+        }
+    }
+
+    /// The figures of `metrics`; where the run and the ball ended at their defaults.
+    pub fn from_metrics(metrics: &Metrics) -> Self {
+        Self {
             ball_on_plate: metrics.ball_on_plate,
             f_max: metrics.f_max,
             loi: metrics.loi,
@@ -116,7 +123,57 @@ impl PlantReport {
             contact_duration: metrics.contact_duration,
             settling_time: metrics.settling_time,
             impact_time: metrics.impact_time,
+            ..Self::default()
         }
+    }
+
+    /// The plant's half of `softcatch sim --json`: the metrics and how the run ended, under
+    /// the same names wherever a report of a run is printed.
+    pub fn json_fields(&self) -> serde_json::Map<String, serde_json::Value> {
+        let safety_reason = match &self.end {
+            PlantEnd::Stopped(reason) => Some(reason.clone()),
+            _ => None,
+        };
+        let mut map = serde_json::Map::new();
+        for (key, value) in [
+            ("safety_stop", safety_reason.is_some().into()),
+            ("safety_reason", safety_reason.into()),
+            ("ball_on_plate", self.ball_on_plate.into()),
+            ("loi_ns", json_number(self.loi)),
+            ("dri", json_number(self.dri)),
+            ("bti_ms", json_number(self.bti.map(|b| b * 1e3))),
+            (
+                "bti_contact_ms",
+                json_number(self.bti_contact.map(|b| b * 1e3)),
+            ),
+            ("energy_j", json_number(self.energy)),
+            ("fmax_n", self.f_max.into()),
+            (
+                "impact_rel_velocity_mps",
+                json_number(self.impact_relative_velocity),
+            ),
+            (
+                "plate_velocity_at_contact_mps",
+                json_number(self.plate_velocity_at_contact),
+            ),
+            (
+                "peak_norm_torque",
+                self.peak_normalised_torque.to_vec().into(),
+            ),
+            (
+                "peak_norm_tau_j",
+                self.peak_normalised_tau_j.to_vec().into(),
+            ),
+            (
+                "contact_duration_ms",
+                json_number(self.contact_duration.map(|d| (d * 1e3).round())),
+            ),
+            ("settle_time_s", json_number(self.settling_time)),
+            ("impact_time_s", json_number(self.impact_time)),
+        ] {
+            map.insert(key.to_owned(), value);
+        }
+        map
     }
 }
 
@@ -425,34 +482,14 @@ impl Report {
     pub fn to_json(&self) -> serde_json::Value {
         let (p, c) = (&self.plant, &self.controller);
         let outcome = self.outcome();
-        let safety_reason = match &p.end {
-            PlantEnd::Stopped(reason) => Some(reason.clone()),
-            _ => None,
-        };
         let mut v = serde_json::json!({
             "method": method_name(self.scenario.method),
             "height_m": self.scenario.height,
             "outcome": outcome.key(),
             "outcome_text": outcome.to_string(),
-            "safety_stop": safety_reason.is_some(),
-            "safety_reason": safety_reason,
-            "ball_on_plate": p.ball_on_plate,
-            "loi_ns": json_number(p.loi),
-            "dri": json_number(p.dri),
-            "bti_ms": json_number(p.bti.map(|b| b * 1e3)),
-            "bti_contact_ms": json_number(p.bti_contact.map(|b| b * 1e3)),
-            "energy_j": json_number(p.energy),
-            "fmax_n": p.f_max,
-            "impact_rel_velocity_mps": json_number(p.impact_relative_velocity),
-            "plate_velocity_at_contact_mps": json_number(p.plate_velocity_at_contact),
-            "peak_norm_torque": p.peak_normalised_torque.to_vec(),
-            "peak_norm_tau_j": p.peak_normalised_tau_j.to_vec(),
-            "contact_duration_ms": json_number(p.contact_duration.map(|d| (d * 1e3).round())),
             "ball": self.scenario.ball.name(),
             "joints": self.scenario.joints.name(),
             "ft_filter": self.scenario.ft_filter.name(),
-            "settle_time_s": json_number(p.settling_time),
-            "impact_time_s": json_number(p.impact_time),
             "final_phase": format!("{:?}", c.final_phase),
             "fault": c.fault.map(|s| format!("{s:?}")),
             "predicted_rel_velocity_mps": json_number(c.predicted_relative_velocity),
@@ -469,6 +506,9 @@ impl Report {
             "hold_s": json_number(c.hold_time),
             "wall_time_s": self.wall_time,
         });
+        if let Some(map) = v.as_object_mut() {
+            map.extend(p.json_fields());
+        }
         if let (Some(ipc), Some(map)) = (&self.ipc, v.as_object_mut()) {
             map.insert("ipc_ticks".into(), ipc.ticks.into());
             map.insert(
