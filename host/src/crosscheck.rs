@@ -53,6 +53,7 @@ pub fn scene(scenario: &Scenario) -> Result<serde_json::Value, String> {
             "closing_speed_mps": speed,
             "duration_s": i.duration,
             "peak_force_n": i.peak_force,
+            "max_depth_m": i.max_depth,
             "restitution": i.rebound_speed / speed,
         })
     });

@@ -3,7 +3,8 @@
 //! `with-franka-sim`, one at a time: they take a lock).
 //!
 //! (a) VM-VIC catches the rubber ball dropped from 27 cm on MuJoCo and keeps it, with no
-//! reflex, meeting it at a closing speed within 0.2 m/s of the fixture's for the same drop;
+//! reflex, meeting it at a closing speed within 0.2 m/s of the fixture's for the same drop,
+//! on a contact that lasts and rebounds on a fixed plate as the fixture's law does;
 //! (b) the bad states of the run — a scene that cannot be built, a Net F/T that never
 //! streams (so `run` refuses to move), a ball that is never let go — each end in exit 3 with
 //! a message that names it, and leave no process, port or shared-memory service behind.
@@ -105,6 +106,21 @@ fn vm_vic_catches_and_keeps_the_ball_as_the_fixture_does() {
     assert!(
         (m - f).abs() <= 0.2,
         "closing speed at impact: MuJoCo {m:.3} m/s, fixture {f:.3} m/s"
+    );
+    // The scene's contact was fitted to the fixture's law on a fixed plate: it lasts as long
+    // and rebounds as fast there.
+    let fit = &mujoco["contact_fit"];
+    let (law_t, law_e) = (
+        number(&fit["law"], "duration_s"),
+        number(&fit["law"], "restitution"),
+    );
+    assert!(
+        (number(fit, "duration_s") / law_t - 1.0).abs() <= 0.05,
+        "contact duration on a fixed plate: {fit}"
+    );
+    assert!(
+        (number(fit, "restitution") - law_e).abs() <= 0.02,
+        "restitution on a fixed plate: {fit}"
     );
     // Velocity matching moved the plate down with the ball on MuJoCo too.
     assert!(
