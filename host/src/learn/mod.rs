@@ -28,7 +28,7 @@ use softcatch_core::limits::RobotLimits;
 use self::demos::{AlignedTrial, Recording, align, read_manifest, read_recording};
 use self::gmm::{EmReport, EmSettings, Gmm};
 use self::kmp::KmpSettings;
-use self::model::{GmmFile, KmpFile, ModelFile, Provenance, StiffnessFile};
+use self::model::{KmpFile, ModelFile, Provenance, StiffnessFile};
 
 /// Settings of the whole chain; every field has a default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -299,7 +299,7 @@ pub fn learn_with_data(dir: &Path, settings: &LearnSettings) -> Result<Learned, 
                 .into(),
         },
         settings: *settings,
-        trajectory: GmmFile::new(
+        trajectory: model::gmm_file(
             &traj.gmm,
             "time since contact, s",
             &["dx m", "dy m", "dz m", "vx m/s", "vy m/s", "vz m/s"],
@@ -307,7 +307,7 @@ pub fn learn_with_data(dir: &Path, settings: &LearnSettings) -> Result<Learned, 
             traj.log_likelihood,
         ),
         stiffness: StiffnessFile {
-            gmm: GmmFile::new(
+            gmm: model::gmm_file(
                 &stiff.gmm,
                 "displacement along -z since contact, m",
                 &["ln L00", "L10", "L20", "ln L11", "L21", "ln L22"],
