@@ -66,11 +66,22 @@
 // Object sample: none this tick (the catcher keeps what it had).
 #define SOFTCATCH_OBJECT_NONE 0
 
-// Object sample: released at rest from `position` at `time`.
+// Object sample: released at rest from `position` at `time`. Send it once: on the ticks
+// after it that carry no sample, the catcher follows the free fall from it (what a perfect
+// tracker would report), as `softcatch run` does with its release trigger.
 #define SOFTCATCH_OBJECT_RELEASED 1
 
 // Object sample: a tracker's estimate, `position` and `velocity` at `time`.
 #define SOFTCATCH_OBJECT_TRACKED 2
+
+// [`softcatch_struct_size`]: `SoftcatchConfig`.
+#define SOFTCATCH_STRUCT_CONFIG 0
+
+// [`softcatch_struct_size`]: `SoftcatchInput`.
+#define SOFTCATCH_STRUCT_INPUT 1
+
+// [`softcatch_struct_size`]: `SoftcatchOutput`.
+#define SOFTCATCH_STRUCT_OUTPUT 2
 
 // A catcher: opaque to C.
 typedef struct SoftcatchCatcher SoftcatchCatcher;
@@ -264,6 +275,11 @@ int32_t softcatch_step(struct SoftcatchCatcher *catcher,
 // # Safety
 // `catcher` is null or from `softcatch_catcher_new`; `buf` is null or valid for `len` bytes.
 int32_t softcatch_fault_message(const struct SoftcatchCatcher *catcher, char *buf, size_t len);
+
+// The size in bytes of the struct `kind` (`SOFTCATCH_STRUCT_*`) in this build, 0 for an
+// unknown kind: for bindings in other languages (ctypes, FFI mirrors) to check their layout
+// against the library's. Real-time safe.
+size_t softcatch_struct_size(uint32_t kind);
 
 #ifdef __cplusplus
 }  // extern "C"

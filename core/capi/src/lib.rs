@@ -22,7 +22,8 @@ use core::fmt::Write as _;
 
 use nalgebra::Vector3;
 use softcatch_core::catcher::{
-    Catcher, CatcherConfig, FaultReason, Method, ObjectObservation, Status, TickInput, TickOutput,
+    Catcher, CatcherConfig, FaultReason, Method, ObjectObservation, Phase, Status, TickInput,
+    TickOutput,
 };
 use softcatch_core::limits::{CollisionThresholds, RobotLimits, RobotModel};
 use softcatch_core::plan::PlanStatus;
@@ -60,10 +61,19 @@ pub const SOFTCATCH_ROBOT_PANDA: u32 = 0;
 pub const SOFTCATCH_ROBOT_FR3: u32 = 1;
 /// Object sample: none this tick (the catcher keeps what it had).
 pub const SOFTCATCH_OBJECT_NONE: u32 = 0;
-/// Object sample: released at rest from `position` at `time`.
+/// Object sample: released at rest from `position` at `time`. Send it once: on the ticks
+/// after it that carry no sample, the catcher follows the free fall from it (what a perfect
+/// tracker would report), as `softcatch run` does with its release trigger.
 pub const SOFTCATCH_OBJECT_RELEASED: u32 = 1;
 /// Object sample: a tracker's estimate, `position` and `velocity` at `time`.
 pub const SOFTCATCH_OBJECT_TRACKED: u32 = 2;
+
+/// [`softcatch_struct_size`]: `SoftcatchConfig`.
+pub const SOFTCATCH_STRUCT_CONFIG: u32 = 0;
+/// [`softcatch_struct_size`]: `SoftcatchInput`.
+pub const SOFTCATCH_STRUCT_INPUT: u32 = 1;
+/// [`softcatch_struct_size`]: `SoftcatchOutput`.
+pub const SOFTCATCH_STRUCT_OUTPUT: u32 = 2;
 
 /// What the catcher is told about the rig. [`softcatch_config_default`] fills every field
 /// with the core's defaults; change what your rig differs in. Units SI, frames as in the
@@ -219,6 +229,8 @@ pub struct SoftcatchCatcher {
     catcher: Catcher,
     /// The last fault, for [`softcatch_fault_message`].
     fault: Option<FaultReason>,
+    /// The last release, followed in flight on ticks without an object sample.
+    release: Option<ObjectObservation>,
 }
 
 /// Writes `msg` into the caller's buffer, truncated and NUL-terminated; nothing if null.
@@ -446,6 +458,7 @@ pub unsafe extern "C" fn softcatch_catcher_new(
             let boxed = Box::new(SoftcatchCatcher {
                 catcher,
                 fault: None,
+                release: None,
             });
             // SAFETY: checked non-null above.
             unsafe { out.write(Box::into_raw(boxed)) };
@@ -622,7 +635,14 @@ pub unsafe extern "C" fn softcatch_step(
     if input.version != SOFTCATCH_ABI_VERSION || output.version != SOFTCATCH_ABI_VERSION {
         return SOFTCATCH_ERR_VERSION;
     }
-    let (tick, pose_error) = convert(input);
+    let (mut tick, pose_error) = convert(input);
+    match input.object.kind {
+        SOFTCATCH_OBJECT_RELEASED => c.release = tick.object,
+        SOFTCATCH_OBJECT_NONE if matches!(c.catcher.phase(), Phase::Idle | Phase::PreCatch) => {
+            tick.object = c.release.and_then(|r| r.at(tick.robot.time));
+        }
+        _ => {}
+    }
     let mut out = TickOutput::default();
     let status = c.catcher.step(&tick, &mut out);
     *output = c_output(&out, output.version);
@@ -666,4 +686,17 @@ pub unsafe extern "C" fn softcatch_fault_message(
     // SAFETY: `buf` is valid for `len` bytes (the contract).
     unsafe { write_message(buf, len, m.as_str()) };
     SOFTCATCH_OK
+}
+
+/// The size in bytes of the struct `kind` (`SOFTCATCH_STRUCT_*`) in this build, 0 for an
+/// unknown kind: for bindings in other languages (ctypes, FFI mirrors) to check their layout
+/// against the library's. Real-time safe.
+#[unsafe(no_mangle)]
+pub extern "C" fn softcatch_struct_size(kind: u32) -> usize {
+    match kind {
+        SOFTCATCH_STRUCT_CONFIG => size_of::<SoftcatchConfig>(),
+        SOFTCATCH_STRUCT_INPUT => size_of::<SoftcatchInput>(),
+        SOFTCATCH_STRUCT_OUTPUT => size_of::<SoftcatchOutput>(),
+        _ => 0,
+    }
 }

@@ -225,6 +225,11 @@ int main(int argc, char **argv) {
               SOFTCATCH_ERR_NULL,
           "null config");
     CHECK(softcatch_config_default(9, &config) == SOFTCATCH_ERR_CONFIG, "unknown robot");
+    CHECK(softcatch_struct_size(SOFTCATCH_STRUCT_CONFIG) == sizeof(SoftcatchConfig) &&
+              softcatch_struct_size(SOFTCATCH_STRUCT_INPUT) == sizeof(SoftcatchInput) &&
+              softcatch_struct_size(SOFTCATCH_STRUCT_OUTPUT) == sizeof(SoftcatchOutput) &&
+              softcatch_struct_size(99) == 0,
+          "the header's struct sizes are the library's");
 
     free(model);
     free(rec);
