@@ -14,8 +14,8 @@ tells the core the plate is massless (as ``fixtures/franka-sim/dry-run.toml`` do
 ``softcatch run``), so no contact is declared. ``--virtual-drop H`` releases a virtual ball H
 above the plate ``--drop-after`` s into the loop: a rehearsal of the pre-catch plan, reported
 as the largest distance between the plan and the plate while it tracks it. ``--check`` exits 1
-unless there was no reflex, the success rate stayed >= 0.95 and (with a drop) the plate
-tracked the plan within 30 mm.
+unless there was no reflex, the success rate stayed >= 0.95, the plate held its start within
+5 mm until a release and (with a drop) tracked the plan within 30 mm.
 
 Run it at SCHED_FIFO where allowed (``chrt -f 50``), as a robot's control process runs: at
 normal priority the simulator's own Python threads compete with it for the cores and the
@@ -171,7 +171,8 @@ def run(a):
         move_to(robot, FR3_CATCH_POSE)
         inp, out = Input(), Output()
         inp.version = out.version = ABI_VERSION
-        callback_us, success, tracking, phases = [], [], [], []
+        callback_us, success, tracking, phases, held = [], [], [], [], []
+        start = None
         drop_position = None
         t = 0.0
         ctrl = robot.start_torque_control()
@@ -207,8 +208,11 @@ def run(a):
             phase = PHASES[out.phase] if out.phase < len(PHASES) else str(out.phase)
             if not phases or phases[-1] != phase:
                 phases.append(phase)
+            p = state.O_T_EE[12:15]
+            start = start or p
+            if phase == "Idle":
+                held.append(math.dist(p, start))
             if phase == "PreCatch" and out.planner_status in (1, 2):
-                p = state.O_T_EE[12:15]
                 tracking.append(math.dist(p, list(out.desired_position)))
             report["ticks"] += 1
             if status < 0:
@@ -238,6 +242,7 @@ def run(a):
         "phases": phases,
         "fault": message.value.decode() or None,
         "virtual_drop_m": a.virtual_drop,
+        "hold_max_m": max(held) if held else None,
         "tracking_max_m": max(tracking) if tracking else None,
         "tracking_ticks": len(tracking),
     })
@@ -273,6 +278,8 @@ def main(argv):
         rate = report["command_success_rate_min"]
         if rate is None or report["command_success_rate_mean"] < 0.95:
             problems.append(f"success rate {report['command_success_rate_mean']} < 0.95")
+        if report["hold_max_m"] is None or report["hold_max_m"] > 0.005:
+            problems.append(f"the plate left its start by {report['hold_max_m']} m (5 mm)")
         if a.virtual_drop:
             if not report["tracking_ticks"]:
                 problems.append("no plan was tracked")
