@@ -237,7 +237,9 @@ int32_t softcatch_config_default(uint32_t robot, struct SoftcatchConfig *out);
 // JSON as `softcatch learn` writes it; may be null for FP-IC, which needs none). On success
 // stores it in `*out` and returns [`SOFTCATCH_OK`]; otherwise `*out` is null, a message that
 // names the field goes to `error` (`error_len` bytes, NUL-terminated; may be null), and the
-// status says which input was refused. Setup time: allocates, takes milliseconds.
+// status says which input was refused. Setup time: allocates, takes milliseconds, and builds
+// the catcher (about 160 KiB) on the calling thread's stack before moving it to the heap, so
+// call it from a thread with at least 1 MiB of stack (a process's main thread has 8 MiB).
 //
 // # Safety
 // `config` is null or a valid `SoftcatchConfig`; `model` is null or valid for `len` bytes;

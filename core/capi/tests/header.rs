@@ -33,3 +33,14 @@ fn the_committed_header_is_what_cbindgen_generates() {
         );
     }
 }
+
+/// The header asks for 1 MiB of stack for `softcatch_catcher_new`, which builds the catcher
+/// there before boxing it: the catcher must stay well inside that.
+#[test]
+fn the_catcher_fits_the_stack_the_header_asks_for() {
+    let size = size_of::<softcatch::SoftcatchCatcher>();
+    assert!(
+        size <= 256 * 1024,
+        "SoftcatchCatcher is {size} bytes: update the stack the header asks for"
+    );
+}
