@@ -27,7 +27,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::error::{InputError, all_finite, finite, non_negative, positive};
 use crate::predict::{Ballistic, Crossing};
 use crate::qp::{
-    AxisConfig, AxisData, AxisLimits, AxisSolver, Info, Settings, SetupError, Weights,
+    AxisConfig, AxisData, AxisLimits, AxisState, Info, Settings, SetupError, Weights, Workspace,
 };
 use crate::types::{Pose, Twist};
 
@@ -291,7 +291,9 @@ pub struct Plan {
 #[derive(Debug, Clone)]
 pub struct Planner<const N: usize> {
     config: PlannerConfig,
-    solvers: [AxisSolver<N>; AXES],
+    solvers: [AxisState<N>; AXES],
+    /// One solve's scratch, lent to each axis in turn.
+    workspace: Workspace<N>,
     object_velocity: [[f64; N]; 3],
     object_position: [[f64; N]; 3],
     zeros: [f64; N],
@@ -305,7 +307,7 @@ impl<const N: usize> Planner<N> {
     pub fn new(config: PlannerConfig) -> Result<Self, PlanError> {
         config.validate()?;
         let solver = |i: usize| {
-            AxisSolver::new(config.axis(i), config.settings).map_err(|error| PlanError::Axis {
+            AxisState::new(config.axis(i), config.settings).map_err(|error| PlanError::Axis {
                 axis: AXIS_NAMES[i],
                 error,
             })
@@ -320,6 +322,7 @@ impl<const N: usize> Planner<N> {
                 solver(4)?,
                 solver(5)?,
             ],
+            workspace: Workspace::new(),
             object_velocity: [[0.0; N]; 3],
             object_position: [[0.0; N]; 3],
             zeros: [0.0; N],
@@ -335,7 +338,7 @@ impl<const N: usize> Planner<N> {
     }
 
     /// The solver of axis `i` (0–5), e.g. for its solution and duals.
-    pub fn solver(&self, i: usize) -> Option<&AxisSolver<N>> {
+    pub fn solver(&self, i: usize) -> Option<&AxisState<N>> {
         self.solvers.get(i)
     }
 
@@ -546,7 +549,7 @@ impl<const N: usize> Planner<N> {
                 object_velocity: vo,
                 object_position: po,
             };
-            let info = *solver.solve(&data);
+            let info = *solver.solve(&data, &mut self.workspace);
             work_left = work_left.saturating_sub(info.work);
             all_solved &= info.status.is_solved();
             self.plan.axes[i] = info;

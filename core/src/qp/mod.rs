@@ -19,8 +19,9 @@
 //! solution, and is never dual infeasible, so no dual-infeasibility check is needed.
 //!
 //! # Algorithm
-//! [`AxisSolver`] runs OSQP's ADMM (Stellato et al., *OSQP: an operator splitting solver for
-//! quadratic programs*, Math. Prog. Comp. 2020, Algorithm 1): relaxation α_r = 1.6, proximal σ,
+//! [`AxisState`] (in [`AxisSolver`] with a workspace of its own) runs OSQP's ADMM (Stellato et
+//! al., *OSQP: an operator splitting solver for quadratic programs*, Math. Prog. Comp. 2020,
+//! Algorithm 1): relaxation α_r = 1.6, proximal σ,
 //! one ρ per row class adapted by OSQP's residual-balancing rule, termination on the primal
 //! and dual residuals with absolute and relative tolerances, OSQP's primal infeasibility
 //! certificate, warm start of (x, z, y), and a hard iteration cap. Polishing (OSQP §5.4) guesses
@@ -45,8 +46,12 @@
 //! (≈ 1.5 µs at T = 100 on the development machine), and a receding-horizon caller continues
 //! from the unconverged iterate at its next solve.
 //!
-//! Memory is fixed by the capacity N: 15·N doubles and 3·N bytes per axis — 61.5 KiB for
-//! N = 512 (a six-axis [`crate::plan::Planner`] with its object arrays: about 400 KiB).
+//! Memory is fixed by the capacity N. What carries from one solve to the next
+//! ([`AxisState`]: the iterates, the active rows) is 7·N doubles and N bytes per axis, 28.9 KiB
+//! for N = 512; a solve's scratch ([`Workspace`]: the gains, the x-step's terms, the polish's
+//! arrays) is 8·N doubles and 2·N bytes, 33 KiB, lent by the caller, so the six axes of a
+//! [`crate::plan::Planner`], which solve one after another, share one: 235.6 KiB for N = 512
+//! with the object arrays. [`AxisSolver`] is one axis with a workspace of its own.
 //!
 //! # What was measured (`cargo run --release -p softcatch-benches --bin qp-peers`)
 //! On the closed-loop catch of DESIGN §4 (six axes per tick, horizon to the floor), after the
@@ -73,4 +78,4 @@ mod solver;
 pub use info::{Info, PolishStatus, Status};
 pub use problem::{AxisConfig, AxisData, AxisLimits, POSITION, RATE, VELOCITY, Weights, objective};
 pub use settings::{AdaptiveRho, Polish, Rho, Settings, SetupError};
-pub use solver::AxisSolver;
+pub use solver::{AxisSolver, AxisState, Workspace};

@@ -20,14 +20,89 @@ struct Residuals {
     eps_dual: f64,
 }
 
-/// OSQP-style ADMM solver for one axis with capacity for horizons of up to `N` steps.
-///
-/// Owns all of its working memory (15·N doubles and 3·N bytes); `solve` neither allocates nor
-/// panics, and its cost is bounded: at most `settings.max_iter` iterations of O(T) work, one
-/// O(T) termination check and gain rebuild per `check_interval` iterations, and
-/// `polish_rounds` O(T) rounds per polish attempt.
+/// The memory of one solve that does not outlive it: the Riccati gains, the x-step's
+/// feed-forward terms, δy and the polish's laws, stage treatments, chains and stationarity
+/// terms (8·N doubles and 2·N bytes). Every solve writes what it reads, so the axes of a
+/// planner, which solve one after another, share one.
+#[derive(Debug, Clone)]
+pub struct Workspace<const N: usize> {
+    table: GainTable<N>,
+    /// Feed-forward terms of the x-step; polished velocities.
+    kappa: [f64; N],
+    /// δy (infeasibility), polish gains and multipliers, constraint values.
+    scratch: [[f64; N]; CLASSES],
+    /// Stage treatments of the polishing solve (see [`encode`]).
+    modes: [u8; N],
+    /// Stages whose velocity a double pin further on fixes (set by the polishing solve).
+    chain: [bool; N],
+    /// Scratch of the polish check: stationarity terms along chains.
+    aux: [f64; N],
+}
+
+impl<const N: usize> Workspace<N> {
+    /// A zeroed workspace.
+    pub const fn new() -> Self {
+        Self {
+            table: GainTable::zeroed(),
+            kappa: [0.0; N],
+            scratch: [[0.0; N]; CLASSES],
+            modes: [0; N],
+            chain: [false; N],
+            aux: [0.0; N],
+        }
+    }
+}
+
+impl<const N: usize> Default for Workspace<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// An [`AxisState`] with a [`Workspace`] of its own: one axis's solver, standalone.
 #[derive(Debug, Clone)]
 pub struct AxisSolver<const N: usize> {
+    state: AxisState<N>,
+    workspace: Workspace<N>,
+}
+
+impl<const N: usize> AxisSolver<N> {
+    /// A solver for `config` with `settings`, both validated here.
+    pub fn new(config: AxisConfig, settings: Settings) -> Result<Self, SetupError> {
+        Ok(Self {
+            state: AxisState::new(config, settings)?,
+            workspace: Workspace::new(),
+        })
+    }
+
+    /// Solves the QP for `data` ([`AxisState::solve`] in its own workspace).
+    pub fn solve(&mut self, data: &AxisData<'_>) -> &Info {
+        self.state.solve(data, &mut self.workspace)
+    }
+}
+
+impl<const N: usize> core::ops::Deref for AxisSolver<N> {
+    type Target = AxisState<N>;
+
+    fn deref(&self) -> &AxisState<N> {
+        &self.state
+    }
+}
+
+impl<const N: usize> core::ops::DerefMut for AxisSolver<N> {
+    fn deref_mut(&mut self) -> &mut AxisState<N> {
+        &mut self.state
+    }
+}
+
+/// OSQP-style ADMM solver for one axis with capacity for horizons of up to `N` steps: the
+/// state that carries from one solve to the next (the iterates, the active rows, ρ, the
+/// report; 7·N doubles and N bytes). A solve works in a [`Workspace`] the caller lends it;
+/// `solve` neither allocates nor panics, and its cost is bounded: at most `settings.max_iter`
+/// iterations of O(T) work, one O(T) termination check and gain rebuild per `check_interval`
+/// iterations, and `polish_rounds` O(T) rounds per polish attempt.
+#[derive(Debug, Clone)]
+pub struct AxisState<const N: usize> {
     settings: Settings,
     config: AxisConfig,
     /// Class ρ (rate, velocity, position): the value of rows at a bound.
@@ -36,7 +111,6 @@ pub struct AxisSolver<const N: usize> {
     rho_weak: [f64; CLASSES],
     /// Per stage, bit c set if row c is treated as active (strong ρ).
     strong: [u8; N],
-    table: GainTable<N>,
     lo: [f64; CLASSES],
     hi: [f64; CLASSES],
     /// Primal iterate: the velocities.
@@ -45,16 +119,6 @@ pub struct AxisSolver<const N: usize> {
     z: [[f64; N]; CLASSES],
     /// Dual iterate y per row class (y > 0: upper bound active, y < 0: lower).
     y: [[f64; N]; CLASSES],
-    /// Scratch: feed-forward terms of the x-step; polished velocities.
-    kappa: [f64; N],
-    /// Scratch: δy (infeasibility), polish gains and multipliers, constraint values.
-    scratch: [[f64; N]; CLASSES],
-    /// Stage treatments of the polishing solve (see [`encode`]).
-    modes: [u8; N],
-    /// Stages whose velocity a double pin further on fixes (set by the polishing solve).
-    chain: [bool; N],
-    /// Scratch of the polish check: stationarity terms along chains.
-    aux: [f64; N],
     /// Fingerprint of the active set the last polish started from.
     guess_signature: u64,
     /// Largest magnitude among the polished solution's constraint values (tolerance scale).
@@ -66,7 +130,7 @@ pub struct AxisSolver<const N: usize> {
     info: Info,
 }
 
-impl<const N: usize> AxisSolver<N> {
+impl<const N: usize> AxisState<N> {
     /// A solver for `config` with `settings`, both validated here.
     pub fn new(config: AxisConfig, settings: Settings) -> Result<Self, SetupError> {
         if N == 0 {
@@ -82,17 +146,11 @@ impl<const N: usize> AxisSolver<N> {
             rho,
             rho_weak: rho.map(|r| r * settings.rho_inactive_ratio),
             strong: [0; N],
-            table: GainTable::zeroed(),
             lo,
             hi,
             x: [0.0; N],
             z: [[0.0; N]; CLASSES],
             y: [[0.0; N]; CLASSES],
-            kappa: [0.0; N],
-            scratch: [[0.0; N]; CLASSES],
-            modes: [0; N],
-            chain: [false; N],
-            aux: [0.0; N],
             guess_signature: 0,
             polish_scale: 0.0,
             polish_end: 0.0,
@@ -249,10 +307,10 @@ impl<const N: usize> AxisSolver<N> {
     }
 
     /// Recomputes the Riccati gains for the current per-row ρ: about 20·T flops.
-    fn refactor(&mut self) {
+    fn refactor(&mut self, ws: &mut Workspace<N>) {
         let sw = StageWeights::new(&self.config, self.settings.sigma);
         let (strong, rho, weak) = (&self.strong, self.rho, self.rho_weak);
-        self.table.build(&sw, self.horizon, |k| {
+        ws.table.build(&sw, self.horizon, |k| {
             let bits = strong[k];
             [0, 1, 2].map(|c| {
                 if bits & (1 << c) != 0 {
@@ -264,9 +322,9 @@ impl<const N: usize> AxisSolver<N> {
         });
     }
 
-    /// Solves the QP for `data`, warm-started from the stored solution (shifted by the caller),
-    /// and returns the report.
-    pub fn solve(&mut self, data: &AxisData<'_>) -> &Info {
+    /// Solves the QP for `data` in `ws`, warm-started from the stored solution (shifted by the
+    /// caller), and returns the report.
+    pub fn solve(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> &Info {
         // Continuing an unconverged iterate (the last solve ran out of iterations or budget):
         // its active set is no guess worth an eager polish.
         let resumed = self.horizon > 0 && self.info.status == Status::MaxIterations;
@@ -284,20 +342,20 @@ impl<const N: usize> AxisSolver<N> {
         // Cold, the first guess is the active set of the bound-respecting rollout that follows
         // the object (see `extend_warm_start`); the rounds correct it.
         if self.settings.polish == Polish::Eager && !resumed {
-            if self.try_polish(data) {
+            if self.try_polish(data, ws) {
                 return &self.info;
             }
             last_polish_signature = Some(self.guess_signature);
         }
 
         self.classify_rows();
-        self.refactor();
+        self.refactor(ws);
         let interval = self.settings.check_interval;
         let mut iter = 0;
         while iter < self.settings.max_iter && self.spend(1) {
             iter += 1;
             let track_dy = iter.is_multiple_of(interval);
-            self.iterate(data, track_dy);
+            self.iterate(data, track_dy, ws);
             self.info.iterations = iter;
             if !track_dy && iter != self.settings.max_iter {
                 continue;
@@ -328,22 +386,22 @@ impl<const N: usize> AxisSolver<N> {
                     converged || (stable && fresh)
                 }
             };
-            if polish_now && self.try_polish(data) {
+            if polish_now && self.try_polish(data, ws) {
                 return &self.info;
             }
             if converged {
                 self.finish(data, Status::Solved, res);
                 return &self.info;
             }
-            if track_dy && self.primal_infeasible(data) {
+            if track_dy && self.primal_infeasible(data, ws) {
                 self.project(data);
                 let res = self.residuals(data);
                 self.finish(data, Status::PrimalInfeasible, res);
                 return &self.info;
             }
-            self.adapt_rho(iter, &res);
+            self.adapt_rho(iter, &res, ws);
             if self.classify_rows() {
-                self.refactor();
+                self.refactor(ws);
             }
         }
         self.info.iterations = iter;
@@ -425,7 +483,7 @@ impl<const N: usize> AxisSolver<N> {
     /// One ADMM iteration (OSQP Algorithm 1): the x̃/z̃ step by Riccati recursion
     /// (`update_xz_tilde`), then relaxation and the x, z and y updates fused in the rollout.
     /// If `track_dy`, δy = y⁺ − y is kept in `scratch` for the infeasibility check.
-    fn iterate(&mut self, data: &AxisData<'_>, track_dy: bool) {
+    fn iterate(&mut self, data: &AxisData<'_>, track_dy: bool, ws: &mut Workspace<N>) {
         let t = data.horizon();
         let w = self.config.weights;
         let dt = self.config.dt;
@@ -434,7 +492,7 @@ impl<const N: usize> AxisSolver<N> {
         // Backward pass: feed-forward terms κ_k of the x-step for the current (z, y, x).
         let (mut pp, mut pv) = (0.0, 0.0);
         for k in (0..t).rev() {
-            let [inv_h, kp, _] = self.table.gains[k];
+            let [inv_h, kp, _] = ws.table.gains[k];
             let (rho_a, rho_v, rho_p) = (
                 self.rho_at(RATE, k),
                 self.rho_at(VELOCITY, k),
@@ -449,7 +507,7 @@ impl<const N: usize> AxisSolver<N> {
             let q_p = pp + h;
             let r = g + rw + dt * q_p + pv;
             let kappa = r * inv_h;
-            self.kappa[k] = kappa;
+            ws.kappa[k] = kappa;
             pp = q_p + kp * r;
             pv = rho_a * kappa - rw;
         }
@@ -458,8 +516,8 @@ impl<const N: usize> AxisSolver<N> {
         let a = self.settings.relaxation;
         let (mut p, mut vprev) = (data.position, data.velocity);
         for k in 0..t {
-            let [_, kp, kv] = self.table.gains[k];
-            let u = self.kappa[k] + kp * p + kv * vprev;
+            let [_, kp, kv] = ws.table.gains[k];
+            let u = ws.kappa[k] + kp * p + kv * vprev;
             p += dt * u;
             let z_tilde = [u - vprev, u, p];
             vprev = u;
@@ -472,7 +530,7 @@ impl<const N: usize> AxisSolver<N> {
                 self.z[c][k] = z_new;
                 self.y[c][k] += dy;
                 if track_dy {
-                    self.scratch[c][k] = dy;
+                    ws.scratch[c][k] = dy;
                 }
             }
         }
@@ -544,10 +602,10 @@ impl<const N: usize> AxisSolver<N> {
     /// OSQP's primal infeasibility certificate on δy (kept in `scratch` by the last
     /// iteration): ‖Aᵀδy‖∞ ≤ ε‖δy‖∞ and uᵀδy₊ + lᵀδy₋ < −ε‖δy‖∞, bounds shifted by the
     /// constant parts of the rows (v_now in the first rate row, p_now in the position rows).
-    fn primal_infeasible(&self, data: &AxisData<'_>) -> bool {
+    fn primal_infeasible(&self, data: &AxisData<'_>, ws: &Workspace<N>) -> bool {
         let t = self.horizon;
         let dt = self.config.dt;
-        let dy = &self.scratch;
+        let dy = &ws.scratch;
         let mut dy_norm = 0.0_f64;
         let mut support = 0.0;
         for k in 0..t {
@@ -586,7 +644,7 @@ impl<const N: usize> AxisSolver<N> {
 
     /// OSQP's ρ update per class (`adapt_rho`): ρ_c ← ρ_c √(r_prim,c / r_dual), relative
     /// residuals, applied when some class changes by more than the tolerance.
-    fn adapt_rho(&mut self, iter: u32, res: &Residuals) {
+    fn adapt_rho(&mut self, iter: u32, res: &Residuals, ws: &mut Workspace<N>) {
         let AdaptiveRho::Balanced {
             interval,
             tolerance,
@@ -610,7 +668,7 @@ impl<const N: usize> AxisSolver<N> {
         }
         if worth {
             self.set_rho(new);
-            self.refactor();
+            self.refactor(ws);
             self.info.rho_updates += 1;
         }
     }
@@ -634,12 +692,12 @@ impl<const N: usize> AxisSolver<N> {
     /// most `polish_rounds` times (Hintermüller, Ito & Kunisch, SIAM J. Optim. 2002). A result
     /// is accepted only when it is primal feasible with correctly signed multipliers, both
     /// within tolerance. On success the iterate is replaced and `info` is final.
-    fn try_polish(&mut self, data: &AxisData<'_>) -> bool {
+    fn try_polish(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
         let t = self.horizon;
         let mut h: u64 = SIGNATURE_SEED;
         for k in 0..t {
             let code = encode(guess_stage(&self.z, &self.y, &self.lo, &self.hi, k));
-            self.modes[k] = code;
+            ws.modes[k] = code;
             h = signature_step(h, code);
         }
         self.guess_signature = h;
@@ -648,13 +706,13 @@ impl<const N: usize> AxisSolver<N> {
                 return false;
             }
             self.info.polish_attempts += 1;
-            if !self.polish_solve(data) {
-                self.repair_chains();
+            if !self.polish_solve(data, ws) {
+                self.repair_chains(ws);
                 continue;
             }
-            match self.polish_check(data) {
+            match self.polish_check(data, ws) {
                 PolishCheck::Accept { viol, dual } => {
-                    self.polish_accept(data, viol, dual);
+                    self.polish_accept(data, viol, dual, ws);
                     return true;
                 }
                 PolishCheck::Changed => {}
@@ -668,20 +726,20 @@ impl<const N: usize> AxisSolver<N> {
     /// free stage, so the stage where the ramp behind a double pin changes direction is freed;
     /// where there is none (the chain runs into another fixed velocity or back to v_now), the
     /// double pin keeps only its velocity row.
-    fn repair_chains(&mut self) {
+    fn repair_chains(&mut self, ws: &mut Workspace<N>) {
         let t = self.horizon;
         for k in 0..t {
             let Stage::Double {
                 rate_upper,
                 velocity_upper,
                 ..
-            } = decode(self.modes[k], &self.lo, &self.hi)
+            } = decode(ws.modes[k], &self.lo, &self.hi)
             else {
                 continue;
             };
             let mut freed = false;
             for j in (0..k).rev() {
-                match decode(self.modes[j], &self.lo, &self.hi) {
+                match decode(ws.modes[j], &self.lo, &self.hi) {
                     Stage::Free => {
                         freed = true;
                         break;
@@ -690,7 +748,7 @@ impl<const N: usize> AxisSolver<N> {
                         class: RATE, upper, ..
                     } if upper == rate_upper => {}
                     Stage::Pinned { class: RATE, .. } => {
-                        self.modes[j] = 0;
+                        ws.modes[j] = 0;
                         freed = true;
                         break;
                     }
@@ -698,18 +756,18 @@ impl<const N: usize> AxisSolver<N> {
                 }
             }
             if !freed {
-                self.modes[k] = encode_pin(VELOCITY, velocity_upper);
+                ws.modes[k] = encode_pin(VELOCITY, velocity_upper);
             }
         }
     }
 
     /// The exact solve on the active set in `modes`: velocities into `kappa`. `false` if the
     /// active set is inconsistent.
-    fn polish_solve(&mut self, data: &AxisData<'_>) -> bool {
+    fn polish_solve(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
         let t = self.horizon;
         let dt = self.config.dt;
-        let [kp, kv, kap] = &mut self.scratch;
-        let (modes, lo, hi) = (&self.modes, &self.lo, &self.hi);
+        let [kp, kv, kap] = &mut ws.scratch;
+        let (modes, lo, hi) = (&ws.modes, &self.lo, &self.hi);
         let consistent = polish_backward(
             &self.config,
             data.object_velocity,
@@ -719,7 +777,7 @@ impl<const N: usize> AxisSolver<N> {
             &mut kp[..t],
             &mut kv[..t],
             &mut kap[..t],
-            &mut self.chain[..t],
+            &mut ws.chain[..t],
         );
         let (mut p, mut vprev) = (data.position, data.velocity);
         let mut scale = 0.0_f64;
@@ -728,7 +786,7 @@ impl<const N: usize> AxisSolver<N> {
             p += dt * u;
             scale = scale.max(u.abs()).max(p.abs()).max((u - vprev).abs());
             vprev = u;
-            self.kappa[k] = u;
+            ws.kappa[k] = u;
         }
         self.polish_scale = scale;
         self.polish_end = p;
@@ -739,7 +797,7 @@ impl<const N: usize> AxisSolver<N> {
     /// by a backward sweep of the stationarity conditions (with a short forward solve along
     /// each chain of a [`Stage::Double`]), and corrects `modes` where an active row's
     /// multiplier has the wrong sign or an inactive row is violated.
-    fn polish_check(&mut self, data: &AxisData<'_>) -> PolishCheck {
+    fn polish_check(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> PolishCheck {
         let t = self.horizon;
         let dt = self.config.dt;
         let w = self.config.weights;
@@ -757,28 +815,28 @@ impl<const N: usize> AxisSolver<N> {
         let mut open: Option<(usize, f64)> = None;
         for k in (0..t).rev() {
             s += c_p * p_next - w.beta * data.object_position[k];
-            let grad = w.alpha * (self.kappa[k] - data.object_velocity[k]) + dt * s;
+            let grad = w.alpha * (ws.kappa[k] - data.object_velocity[k]) + dt * s;
             grad_norm = grad_norm.max(grad.abs());
-            p_next -= dt * self.kappa[k];
+            p_next -= dt * ws.kappa[k];
             let g = grad + dt * s_y;
             for c in 0..CLASSES {
-                self.scratch[c][k] = 0.0;
+                ws.scratch[c][k] = 0.0;
             }
-            let stage = decode(self.modes[k], &self.lo, &self.hi);
+            let stage = decode(ws.modes[k], &self.lo, &self.hi);
             if let Some((top, y_after)) = open {
-                self.aux[k] = g;
-                let bottom = !self.chain[k] || matches!(stage, Stage::Free);
+                ws.aux[k] = g;
+                let bottom = !ws.chain[k] || matches!(stage, Stage::Free);
                 if bottom {
-                    if !matches!(stage, Stage::Free) || !self.chain[k] {
+                    if !matches!(stage, Stage::Free) || !ws.chain[k] {
                         return PolishCheck::GiveUp;
                     }
                     // eq_j: g_j + y_r,j − y_r,j+1 (+ y_v,top at the top) = 0, y_r,bottom = 0.
                     let mut y_r = 0.0;
                     for j in k..top {
-                        y_r += self.aux[j];
-                        self.scratch[RATE][j + 1] = y_r;
+                        y_r += ws.aux[j];
+                        ws.scratch[RATE][j + 1] = y_r;
                     }
-                    self.scratch[VELOCITY][top] = -(self.aux[top] + y_r - y_after);
+                    ws.scratch[VELOCITY][top] = -(ws.aux[top] + y_r - y_after);
                     open = None;
                     y_rate_next = 0.0;
                 }
@@ -786,17 +844,17 @@ impl<const N: usize> AxisSolver<N> {
             }
             match stage {
                 Stage::Double { .. } => {
-                    self.aux[k] = g;
+                    ws.aux[k] = g;
                     open = Some((k, y_rate_next));
                 }
                 Stage::Pinned { class, .. } => {
                     let base = g - y_rate_next;
                     let y = if class == POSITION { -base / dt } else { -base };
-                    self.scratch[class][k] = y;
+                    ws.scratch[class][k] = y;
                     if class == POSITION {
                         s_y += y;
                     }
-                    y_rate_next = self.scratch[RATE][k];
+                    y_rate_next = ws.scratch[RATE][k];
                 }
                 Stage::Free => y_rate_next = 0.0,
             }
@@ -812,11 +870,11 @@ impl<const N: usize> AxisSolver<N> {
         let (mut viol_max, mut dual_max) = (0.0_f64, 0.0_f64);
         let (mut p, mut vprev) = (data.position, data.velocity);
         for k in 0..t {
-            let u = self.kappa[k];
+            let u = ws.kappa[k];
             p += dt * u;
             let vals = [u - vprev, u, p];
             vprev = u;
-            let stage = decode(self.modes[k], &self.lo, &self.hi);
+            let stage = decode(ws.modes[k], &self.lo, &self.hi);
             let active = active_rows(stage);
             // The violated row of this stage to activate, if any: a violated rate row first,
             // since a velocity or position the rate bound cannot reach in this step is no
@@ -843,7 +901,7 @@ impl<const N: usize> AxisSolver<N> {
             let mut keep = [None; 2];
             for (slot, row) in keep.iter_mut().zip(active) {
                 if let Some((c, upper)) = row {
-                    let y = self.scratch[c][k];
+                    let y = ws.scratch[c][k];
                     let wrong = (if upper { -y } else { y }) * if c == POSITION { dt } else { 1.0 };
                     dual_max = dual_max.max(wrong.max(0.0));
                     if wrong > eps_dual {
@@ -857,7 +915,7 @@ impl<const N: usize> AxisSolver<N> {
                 changed = true;
                 keep = add_row(keep, (worst.1, worst.2));
             }
-            self.modes[k] = encode_rows(keep);
+            ws.modes[k] = encode_rows(keep);
         }
         if changed {
             PolishCheck::Changed
@@ -871,24 +929,24 @@ impl<const N: usize> AxisSolver<N> {
 
     /// Installs the polished solution: x = velocities, y = multipliers (wrong-signed ones
     /// within tolerance clipped to zero), z = constraint values.
-    fn polish_accept(&mut self, data: &AxisData<'_>, viol: f64, dual: f64) {
+    fn polish_accept(&mut self, data: &AxisData<'_>, viol: f64, dual: f64, ws: &mut Workspace<N>) {
         let t = self.horizon;
         let dt = self.config.dt;
         let w = self.config.weights;
         let mut cost = 0.0;
         let (mut vprev, mut p) = (data.velocity, data.position);
         for k in 0..t {
-            let u = self.kappa[k];
+            let u = ws.kappa[k];
             self.x[k] = u;
             p += dt * u;
             let (dv, dp) = (u - data.object_velocity[k], p - data.object_position[k]);
             cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
             let vals = [u - vprev, u, p];
             vprev = u;
-            let active = active_rows(decode(self.modes[k], &self.lo, &self.hi));
+            let active = active_rows(decode(ws.modes[k], &self.lo, &self.hi));
             for c in 0..CLASSES {
                 self.z[c][k] = vals[c].clamp(self.lo[c], self.hi[c]);
-                let y = self.scratch[c][k];
+                let y = ws.scratch[c][k];
                 let side = active
                     .iter()
                     .flatten()
