@@ -107,6 +107,12 @@ fn vm_vic_catches_and_keeps_the_ball_as_the_fixture_does() {
         (m - f).abs() <= 0.2,
         "closing speed at impact: MuJoCo {m:.3} m/s, fixture {f:.3} m/s"
     );
+    // The trigger went out with the release, not after the ball had landed.
+    let delay = number(&mujoco["release"], "publish_delay_ms");
+    assert!(
+        delay < 20.0,
+        "the release was published {delay} ms after it"
+    );
     // The scene's contact was fitted to the fixture's law on a fixed plate: it lasts as long
     // and rebounds as fast there.
     let fit = &mujoco["contact_fit"];
