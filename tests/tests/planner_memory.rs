@@ -1,8 +1,9 @@
 //! The planner's memory: its six axes solve one after another, so they share one solve's
 //! scratch (`qp::Workspace`: the Riccati gains, the x-step's feed-forward terms, δy and the
-//! polish's working arrays) and each keeps only what carries to its next solve
-//! (`qp::AxisState`). Measured: `Planner<512>` 235.6 KiB (400.6 with a workspace per axis),
-//! `Planner<128>` 61.6 KiB (102.9), `Catcher` 115.1 KiB (156.3).
+//! polish's working arrays), and each keeps only what carries to its next solve
+//! (`qp::AxisState`: the velocities, one shadow s = z + y/ρ per row, the active rows).
+//! Measured: `Planner<512>` 159.6 KiB (235.6 with z and y stored apart, 400.6 with a
+//! workspace per axis), `Catcher` 96.1 KiB.
 
 use softcatch_core::catcher::Catcher;
 use softcatch_core::plan::Planner;
@@ -10,14 +11,24 @@ use softcatch_core::qp::{AxisState, Workspace};
 
 #[test]
 fn the_six_axes_share_one_workspace() {
-    let planner = size_of::<Planner<512>>();
-    let (state, workspace) = (size_of::<AxisState<512>>(), size_of::<Workspace<512>>());
+    const N: usize = 512;
+    let planner = size_of::<Planner<N>>();
+    let (state, workspace) = (size_of::<AxisState<N>>(), size_of::<Workspace<N>>());
+    // Per axis: the velocities and three shadows (4·N doubles), the active rows (N bytes), and
+    // the settings, configuration and report.
     assert!(
-        planner < 6 * state + 2 * workspace,
-        "Planner<512> is {planner} bytes: more than six axis states and one workspace \
-         ({state} and {workspace} bytes) and the object data"
+        state <= 4 * 8 * N + N + 1024,
+        "AxisState<{N}> is {state} bytes"
     );
-    assert!(planner <= 240 * 1024, "Planner<512> is {planner} bytes");
+    // The object's predicted velocities and positions (3 axes each) and the rotations' zero
+    // reference: 7·N doubles; nothing else of size N (the last plan and the configuration).
+    let object = 7 * 8 * N;
+    assert!(
+        planner <= 6 * state + workspace + object + 2048,
+        "Planner<{N}> is {planner} bytes: more than six axis states ({state} bytes), one \
+         workspace ({workspace}) and the object data ({object})"
+    );
+    assert!(planner <= 160 * 1024, "Planner<{N}> is {planner} bytes");
     let catcher = size_of::<Catcher>();
     assert!(catcher <= 128 * 1024, "Catcher is {catcher} bytes");
 }

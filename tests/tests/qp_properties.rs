@@ -153,7 +153,7 @@ fn check_kkt(label: &str, config: &AxisConfig, data: &AxisData<'_>, s: &AxisSolv
     let x = DVector::from_column_slice(s.solution());
     let mut y = DVector::zeros(3 * t);
     for c in 0..3 {
-        for (k, &v) in s.dual(c).iter().enumerate() {
+        for (k, v) in s.dual(c).enumerate() {
             y[c * t + k] = v;
         }
     }

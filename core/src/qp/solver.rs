@@ -21,8 +21,8 @@ struct Residuals {
 }
 
 /// The memory of one solve that does not outlive it: the Riccati gains, the x-step's
-/// feed-forward terms, δy and the polish's laws, stage treatments, chains and stationarity
-/// terms (8·N doubles and 2·N bytes). Every solve writes what it reads, so the axes of a
+/// feed-forward terms, δy and the polish's laws, multipliers, stage treatments and chains
+/// (7·N doubles and 2·N bytes). Every solve writes what it reads, so the axes of a
 /// planner, which solve one after another, share one.
 #[derive(Debug, Clone)]
 pub struct Workspace<const N: usize> {
@@ -35,8 +35,6 @@ pub struct Workspace<const N: usize> {
     modes: [u8; N],
     /// Stages whose velocity a double pin further on fixes (set by the polishing solve).
     chain: [bool; N],
-    /// Scratch of the polish check: stationarity terms along chains.
-    aux: [f64; N],
 }
 
 impl<const N: usize> Workspace<N> {
@@ -48,7 +46,6 @@ impl<const N: usize> Workspace<N> {
             scratch: [[0.0; N]; CLASSES],
             modes: [0; N],
             chain: [false; N],
-            aux: [0.0; N],
         }
     }
 }
@@ -97,7 +94,7 @@ impl<const N: usize> core::ops::DerefMut for AxisSolver<N> {
 
 /// OSQP-style ADMM solver for one axis with capacity for horizons of up to `N` steps: the
 /// state that carries from one solve to the next (the iterates, the active rows, ρ, the
-/// report; 7·N doubles and N bytes). A solve works in a [`Workspace`] the caller lends it;
+/// report; 4·N doubles and N bytes). A solve works in a [`Workspace`] the caller lends it;
 /// `solve` neither allocates nor panics, and its cost is bounded: at most `settings.max_iter`
 /// iterations of O(T) work, one O(T) termination check and gain rebuild per `check_interval`
 /// iterations, and `polish_rounds` O(T) rounds per polish attempt.
@@ -115,10 +112,12 @@ pub struct AxisState<const N: usize> {
     hi: [f64; CLASSES],
     /// Primal iterate: the velocities.
     x: [f64; N],
-    /// Slack iterate z per row class.
-    z: [[f64; N]; CLASSES],
-    /// Dual iterate y per row class (y > 0: upper bound active, y < 0: lower).
-    y: [[f64; N]; CLASSES],
+    /// The slack and dual iterates of each row as one number, s = z + y/ρ (the
+    /// Douglas–Rachford form of OSQP's iteration): after every update z = Π(s), the
+    /// projection on the row's bounds, and y = ρ(s − Π(s)), so y > 0 exactly when s is above
+    /// the upper bound (OSQP's sign convention). Where a row's ρ changes, s is rescaled to keep
+    /// y ([`Self::rescale`]).
+    s: [[f64; N]; CLASSES],
     /// Fingerprint of the active set the last polish started from.
     guess_signature: u64,
     /// Largest magnitude among the polished solution's constraint values (tolerance scale).
@@ -149,8 +148,7 @@ impl<const N: usize> AxisState<N> {
             lo,
             hi,
             x: [0.0; N],
-            z: [[0.0; N]; CLASSES],
-            y: [[0.0; N]; CLASSES],
+            s: [[0.0; N]; CLASSES],
             guess_signature: 0,
             polish_scale: 0.0,
             polish_end: 0.0,
@@ -186,11 +184,45 @@ impl<const N: usize> AxisState<N> {
     }
 
     /// The dual variables of row class `class` (0 rate, 1 velocity, 2 position) of the last
-    /// solve, OSQP's sign convention: positive where the upper bound is active.
-    pub fn dual(&self, class: usize) -> &[f64] {
-        match self.y.get(class) {
-            Some(y) => &y[..self.horizon],
-            None => &[],
+    /// solve, stage by stage, OSQP's sign convention: positive where the upper bound is active
+    /// (empty for a class past 2).
+    pub fn dual(&self, class: usize) -> impl Iterator<Item = f64> + '_ {
+        let t = if class < CLASSES { self.horizon } else { 0 };
+        (0..t).map(move |k| self.y_at(class, k))
+    }
+
+    /// The slack z of row `c` at stage `k`: Π(s).
+    #[inline(always)]
+    fn z_at(&self, c: usize, k: usize) -> f64 {
+        self.s[c][k].clamp(self.lo[c], self.hi[c])
+    }
+
+    /// The multiplier y of row `c` at stage `k`: ρ(s − Π(s)).
+    #[inline(always)]
+    fn y_at(&self, c: usize, k: usize) -> f64 {
+        let s = self.s[c][k];
+        self.rho_at(c, k) * (s - s.clamp(self.lo[c], self.hi[c]))
+    }
+
+    /// Sets row `c` of stage `k` to slack `z` and multiplier `y` (s = z + y/ρ).
+    #[inline(always)]
+    fn set_row(&mut self, c: usize, k: usize, z: f64, y: f64) {
+        self.s[c][k] = z + y / self.rho_at(c, k);
+    }
+
+    /// Keeps every row's (z, y) across a change of ρ: `old(c, k)` is the ρ row (c, k) had, and
+    /// `self.rho_at` gives the new one.
+    fn rescale(&mut self, old: impl Fn(usize, usize) -> f64) {
+        for k in 0..self.horizon {
+            for c in 0..CLASSES {
+                let new = self.rho_at(c, k);
+                let was = old(c, k);
+                if new != was {
+                    let s = self.s[c][k];
+                    let z = s.clamp(self.lo[c], self.hi[c]);
+                    self.s[c][k] = z + (s - z) * (was / new);
+                }
+            }
         }
     }
 
@@ -199,8 +231,7 @@ impl<const N: usize> AxisState<N> {
         self.horizon = 0;
         self.x = [0.0; N];
         self.strong = [0; N];
-        self.z = [[0.0; N]; CLASSES];
-        self.y = [[0.0; N]; CLASSES];
+        self.s = [[0.0; N]; CLASSES];
     }
 
     /// Shifts the stored solution `steps` steps forward in time, the warm start for the next
@@ -217,8 +248,7 @@ impl<const N: usize> AxisState<N> {
         self.x.copy_within(steps..t, 0);
         self.strong.copy_within(steps..t, 0);
         for c in 0..CLASSES {
-            self.z[c].copy_within(steps..t, 0);
-            self.y[c].copy_within(steps..t, 0);
+            self.s[c].copy_within(steps..t, 0);
         }
         self.horizon = t - steps;
     }
@@ -226,12 +256,20 @@ impl<const N: usize> AxisState<N> {
     /// Changes the class ρ (clamped to the settings' bounds); the Riccati gains follow at the
     /// next solve or ρ update.
     pub fn set_rho(&mut self, rho: [f64; CLASSES]) {
+        let (old, old_weak, strong) = (self.rho, self.rho_weak, self.strong);
         for (r, new) in self.rho.iter_mut().zip(rho) {
             if new.is_finite() {
                 *r = new.clamp(self.settings.rho_min, self.settings.rho_max);
             }
         }
         self.rho_weak = self.rho.map(|r| r * self.settings.rho_inactive_ratio);
+        self.rescale(|c, k| {
+            if strong[k] & (1 << c) != 0 {
+                old[c]
+            } else {
+                old_weak[c]
+            }
+        });
     }
 
     /// Changes the velocity and acceleration bounds of the following solves (m/s and m/s², or
@@ -255,7 +293,8 @@ impl<const N: usize> AxisState<N> {
         for c in [RATE, VELOCITY] {
             let tol = 1e-9 * old_hi[c];
             for k in 0..self.horizon {
-                let z = self.z[c][k];
+                let s = self.s[c][k];
+                let z = s.clamp(old_lo[c], old_hi[c]);
                 let moved = if z >= old_hi[c] - tol {
                     self.hi[c]
                 } else if z <= old_lo[c] + tol {
@@ -263,7 +302,8 @@ impl<const N: usize> AxisState<N> {
                 } else {
                     continue;
                 };
-                self.z[c][k] = moved;
+                // y/ρ = s − z stays.
+                self.s[c][k] = moved + (s - z);
                 if c == VELOCITY {
                     self.x[k] = moved;
                 }
@@ -295,13 +335,30 @@ impl<const N: usize> AxisState<N> {
         for k in 0..self.horizon {
             let mut bits = 0;
             for c in 0..CLASSES {
-                let z = self.z[c][k];
-                if z <= self.lo[c] || z >= self.hi[c] {
+                let s = self.s[c][k];
+                if s <= self.lo[c] || s >= self.hi[c] {
                     bits |= 1 << c;
                 }
             }
-            changed |= bits != self.strong[k];
-            self.strong[k] = bits;
+            let old = self.strong[k];
+            if bits != old {
+                changed = true;
+                self.strong[k] = bits;
+                // Keep y across the row's new ρ.
+                for c in 0..CLASSES {
+                    let (was, now) = (old & (1 << c) != 0, bits & (1 << c) != 0);
+                    if was != now {
+                        let (r_old, r_new) = if now {
+                            (self.rho_weak[c], self.rho[c])
+                        } else {
+                            (self.rho[c], self.rho_weak[c])
+                        };
+                        let s = self.s[c][k];
+                        let z = s.clamp(self.lo[c], self.hi[c]);
+                        self.s[c][k] = z + (s - z) * (r_old / r_new);
+                    }
+                }
+            }
         }
         changed
     }
@@ -464,15 +521,15 @@ impl<const N: usize> AxisState<N> {
                 let vals = [v - vprev, v, p];
                 for c in 0..CLASSES {
                     let z = vals[c].clamp(self.lo[c], self.hi[c]);
-                    self.z[c][k] = z;
-                    self.y[c][k] = if from > 0 {
-                        0.0
+                    // A vanishing multiplier: s one ulp past the bound.
+                    self.s[c][k] = if from > 0 {
+                        z
                     } else if z >= self.hi[c] {
-                        f64::MIN_POSITIVE
+                        z.next_up()
                     } else if z <= self.lo[c] {
-                        -f64::MIN_POSITIVE
+                        z.next_down()
                     } else {
-                        0.0
+                        z
                     };
                 }
             }
@@ -498,12 +555,14 @@ impl<const N: usize> AxisState<N> {
                 self.rho_at(VELOCITY, k),
                 self.rho_at(POSITION, k),
             );
-            let rw = rho_a * self.z[RATE][k] - self.y[RATE][k];
-            let g =
-                w.alpha * data.object_velocity[k] + sigma * self.x[k] + rho_v * self.z[VELOCITY][k]
-                    - self.y[VELOCITY][k];
-            let h = w.beta * data.object_position[k] + rho_p * self.z[POSITION][k]
-                - self.y[POSITION][k];
+            // ρz − y = ρ(2Π(s) − s).
+            let twice = |c: usize| {
+                let s = self.s[c][k];
+                2.0 * s.clamp(self.lo[c], self.hi[c]) - s
+            };
+            let rw = rho_a * twice(RATE);
+            let g = w.alpha * data.object_velocity[k] + sigma * self.x[k] + rho_v * twice(VELOCITY);
+            let h = w.beta * data.object_position[k] + rho_p * twice(POSITION);
             let q_p = pp + h;
             let r = g + rw + dt * q_p + pv;
             let kappa = r * inv_h;
@@ -522,14 +581,15 @@ impl<const N: usize> AxisState<N> {
             let z_tilde = [u - vprev, u, p];
             vprev = u;
             self.x[k] = a * u + (1.0 - a) * self.x[k];
+            // s ← s + a(z̃ − Π(s)): OSQP's relaxed z and y updates in one.
             for c in 0..CLASSES {
-                let rho = self.rho_at(c, k);
-                let z_hat = a * z_tilde[c] + (1.0 - a) * self.z[c][k];
-                let z_new = (z_hat + self.y[c][k] / rho).clamp(self.lo[c], self.hi[c]);
-                let dy = rho * (z_hat - z_new);
-                self.z[c][k] = z_new;
-                self.y[c][k] += dy;
+                let (lo, hi) = (self.lo[c], self.hi[c]);
+                let s = self.s[c][k];
+                let z = s.clamp(lo, hi);
+                let s_new = s + a * (z_tilde[c] - z);
+                self.s[c][k] = s_new;
                 if track_dy {
+                    let dy = self.rho_at(c, k) * ((s_new - s_new.clamp(lo, hi)) - (s - z));
                     ws.scratch[c][k] = dy;
                 }
             }
@@ -551,9 +611,10 @@ impl<const N: usize> AxisState<N> {
             let vals = [v - vprev, v, p];
             vprev = v;
             for c in 0..CLASSES {
-                prim[c] = prim[c].max((vals[c] - self.z[c][k]).abs());
+                let z = self.z_at(c, k);
+                prim[c] = prim[c].max((vals[c] - z).abs());
                 ax_norm[c] = ax_norm[c].max(vals[c].abs());
-                z_norm[c] = z_norm[c].max(self.z[c][k].abs());
+                z_norm[c] = z_norm[c].max(z.abs());
             }
         }
         // Dual: ∇f(x) + Aᵀy, by suffix sums over the position rows.
@@ -567,11 +628,12 @@ impl<const N: usize> AxisState<N> {
             // p currently holds p_{k+1}.
             s_px += c_p * (p - data.position);
             s_q += c_p * data.position - w.beta * data.object_position[k];
-            s_y += self.y[POSITION][k];
+            s_y += self.y_at(POSITION, k);
             let px = w.alpha * self.x[k] + dt * s_px;
             let q = -w.alpha * data.object_velocity[k] + dt * s_q;
-            let aty = self.y[RATE][k] - y_rate_next + self.y[VELOCITY][k] + dt * s_y;
-            y_rate_next = self.y[RATE][k];
+            let y_rate = self.y_at(RATE, k);
+            let aty = y_rate - y_rate_next + self.y_at(VELOCITY, k) + dt * s_y;
+            y_rate_next = y_rate;
             dual = dual.max((px + q + aty).abs());
             px_norm = px_norm.max(px.abs());
             q_norm = q_norm.max(q.abs());
@@ -673,9 +735,32 @@ impl<const N: usize> AxisState<N> {
         }
     }
 
-    /// OSQP's active-set guess for stage k.
+    /// OSQP's active-set guess for stage k: a row is lower-active if z − l < −y, upper-active
+    /// if u − z < y; of several, the one with the largest |y| wins.
     fn stage(&self, k: usize) -> Stage {
-        guess_stage(&self.z, &self.y, &self.lo, &self.hi, k)
+        let mut best = Stage::Free;
+        let mut best_y = 0.0;
+        for c in 0..CLASSES {
+            let (zc, yc) = (self.z_at(c, k), self.y_at(c, k));
+            let candidate = if zc - self.lo[c] < -yc {
+                Some((self.lo[c], false))
+            } else if self.hi[c] - zc < yc {
+                Some((self.hi[c], true))
+            } else {
+                None
+            };
+            if let Some((bound, upper)) = candidate
+                && yc.abs() > best_y
+            {
+                best_y = yc.abs();
+                best = Stage::Pinned {
+                    class: c,
+                    bound,
+                    upper,
+                };
+            }
+        }
+        best
     }
 
     /// A cheap fingerprint of the active-set guess, so an unchanged guess is not re-polished.
@@ -696,7 +781,7 @@ impl<const N: usize> AxisState<N> {
         let t = self.horizon;
         let mut h: u64 = SIGNATURE_SEED;
         for k in 0..t {
-            let code = encode(guess_stage(&self.z, &self.y, &self.lo, &self.hi, k));
+            let code = encode(self.stage(k));
             ws.modes[k] = code;
             h = signature_step(h, code);
         }
@@ -824,7 +909,9 @@ impl<const N: usize> AxisState<N> {
             }
             let stage = decode(ws.modes[k], &self.lo, &self.hi);
             if let Some((top, y_after)) = open {
-                ws.aux[k] = g;
+                // A chain's stages have no position multiplier: that row keeps their g until
+                // the chain is solved.
+                ws.scratch[POSITION][k] = g;
                 let bottom = !ws.chain[k] || matches!(stage, Stage::Free);
                 if bottom {
                     if !matches!(stage, Stage::Free) || !ws.chain[k] {
@@ -833,10 +920,13 @@ impl<const N: usize> AxisState<N> {
                     // eq_j: g_j + y_r,j − y_r,j+1 (+ y_v,top at the top) = 0, y_r,bottom = 0.
                     let mut y_r = 0.0;
                     for j in k..top {
-                        y_r += ws.aux[j];
+                        y_r += ws.scratch[POSITION][j];
+                        ws.scratch[POSITION][j] = 0.0;
                         ws.scratch[RATE][j + 1] = y_r;
                     }
-                    ws.scratch[VELOCITY][top] = -(ws.aux[top] + y_r - y_after);
+                    let g_top = ws.scratch[POSITION][top];
+                    ws.scratch[POSITION][top] = 0.0;
+                    ws.scratch[VELOCITY][top] = -(g_top + y_r - y_after);
                     open = None;
                     y_rate_next = 0.0;
                 }
@@ -844,7 +934,7 @@ impl<const N: usize> AxisState<N> {
             }
             match stage {
                 Stage::Double { .. } => {
-                    ws.aux[k] = g;
+                    ws.scratch[POSITION][k] = g;
                     open = Some((k, y_rate_next));
                 }
                 Stage::Pinned { class, .. } => {
@@ -945,18 +1035,19 @@ impl<const N: usize> AxisState<N> {
             vprev = u;
             let active = active_rows(decode(ws.modes[k], &self.lo, &self.hi));
             for c in 0..CLASSES {
-                self.z[c][k] = vals[c].clamp(self.lo[c], self.hi[c]);
+                let z = vals[c].clamp(self.lo[c], self.hi[c]);
                 let y = ws.scratch[c][k];
                 let side = active
                     .iter()
                     .flatten()
                     .find(|&&(ac, _)| ac == c)
                     .map(|&(_, up)| up);
-                self.y[c][k] = match side {
+                let y = match side {
                     Some(true) => y.max(0.0),
                     Some(false) => y.min(0.0),
                     None => 0.0,
                 };
+                self.set_row(c, k, z, y);
             }
         }
         self.info.status = Status::Solved;
@@ -986,7 +1077,8 @@ impl<const N: usize> AxisState<N> {
             let vals = [v - vprev, v, p];
             vprev = v;
             for c in 0..CLASSES {
-                self.z[c][k] = vals[c].clamp(self.lo[c], self.hi[c]);
+                let y = self.y_at(c, k);
+                self.set_row(c, k, vals[c].clamp(self.lo[c], self.hi[c]), y);
             }
         }
     }
@@ -1084,39 +1176,4 @@ fn decode(code: u8, lo: &[f64; CLASSES], hi: &[f64; CLASSES]) -> Stage {
             }
         }
     }
-}
-
-/// OSQP's active-set guess for stage k: a row is lower-active if z − l < −y, upper-active if
-/// u − z < y; of several, the one with the largest |y| wins. A free function over borrowed
-/// iterates, so it can run while the scratch arrays are borrowed mutably.
-fn guess_stage<const N: usize>(
-    z: &[[f64; N]; CLASSES],
-    y: &[[f64; N]; CLASSES],
-    lo: &[f64; CLASSES],
-    hi: &[f64; CLASSES],
-    k: usize,
-) -> Stage {
-    let mut best = Stage::Free;
-    let mut best_y = 0.0;
-    for c in 0..CLASSES {
-        let (zc, yc) = (z[c][k], y[c][k]);
-        let candidate = if zc - lo[c] < -yc {
-            Some((lo[c], false))
-        } else if hi[c] - zc < yc {
-            Some((hi[c], true))
-        } else {
-            None
-        };
-        if let Some((bound, upper)) = candidate
-            && yc.abs() > best_y
-        {
-            best_y = yc.abs();
-            best = Stage::Pinned {
-                class: c,
-                bound,
-                upper,
-            };
-        }
-    }
-    best
 }
