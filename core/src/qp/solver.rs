@@ -735,29 +735,22 @@ impl<const N: usize> AxisState<N> {
         }
     }
 
-    /// OSQP's active-set guess for stage k: a row is lower-active if z − l < −y, upper-active
-    /// if u − z < y; of several, the one with the largest |y| wins.
-    fn stage(&self, k: usize) -> Stage {
-        let mut best = Stage::Free;
+    /// OSQP's active-set guess for stage k as a stage code ([`encode`]): a row is
+    /// lower-active if z − l < −y, upper-active if u − z < y; of several, the one with the
+    /// largest |y| wins. With z = Π(s) and y = ρ(s − Π(s)) that is: s outside the row's
+    /// bounds, on the side it is out.
+    fn guess(&self, k: usize) -> u8 {
+        let mut best = 0;
         let mut best_y = 0.0;
         for c in 0..CLASSES {
-            let (zc, yc) = (self.z_at(c, k), self.y_at(c, k));
-            let candidate = if zc - self.lo[c] < -yc {
-                Some((self.lo[c], false))
-            } else if self.hi[c] - zc < yc {
-                Some((self.hi[c], true))
-            } else {
-                None
-            };
-            if let Some((bound, upper)) = candidate
-                && yc.abs() > best_y
-            {
-                best_y = yc.abs();
-                best = Stage::Pinned {
-                    class: c,
-                    bound,
-                    upper,
-                };
+            let s = self.s[c][k];
+            let d = s - s.clamp(self.lo[c], self.hi[c]);
+            if d != 0.0 {
+                let y = libm::fabs(self.rho_at(c, k) * d);
+                if y > best_y {
+                    best_y = y;
+                    best = encode_pin(c, d > 0.0);
+                }
             }
         }
         best
@@ -766,7 +759,7 @@ impl<const N: usize> AxisState<N> {
     /// A cheap fingerprint of the active-set guess, so an unchanged guess is not re-polished.
     fn active_signature(&self, t: usize) -> u64 {
         (0..t).fold(SIGNATURE_SEED, |h, k| {
-            signature_step(h, encode(self.stage(k)))
+            signature_step(h, self.guess(k))
         })
     }
 
@@ -781,7 +774,7 @@ impl<const N: usize> AxisState<N> {
         let t = self.horizon;
         let mut h: u64 = SIGNATURE_SEED;
         for k in 0..t {
-            let code = encode(self.stage(k));
+            let code = self.guess(k);
             ws.modes[k] = code;
             h = signature_step(h, code);
         }
@@ -964,8 +957,8 @@ impl<const N: usize> AxisState<N> {
             p += dt * u;
             let vals = [u - vprev, u, p];
             vprev = u;
-            let stage = decode(ws.modes[k], &self.lo, &self.hi);
-            let active = active_rows(stage);
+            let code = ws.modes[k];
+            let sides = sides(code);
             // The violated row of this stage to activate, if any: a violated rate row first,
             // since a velocity or position the rate bound cannot reach in this step is no
             // target for a pin; otherwise the most violated.
@@ -979,14 +972,22 @@ impl<const N: usize> AxisState<N> {
                     (below, false)
                 };
                 viol_max = viol_max.max(amount);
-                let inactive = !active.iter().flatten().any(|&(ac, _)| ac == c);
                 let rate_taken = worst.1 == RATE && worst.0 > eps_prim;
-                if inactive
+                if sides[c] == 0
                     && ((c == RATE && amount > eps_prim) || (!rate_taken && amount > worst.0))
                 {
                     worst = (amount, c, upper);
                 }
             }
+            if code == 0 {
+                // A free stage has no multiplier to check.
+                if worst.0 > eps_prim {
+                    changed = true;
+                    ws.modes[k] = encode_pin(worst.1, worst.2);
+                }
+                continue;
+            }
+            let active = active_rows(decode(code, &self.lo, &self.hi));
             // Wrong-signed multipliers of the active rows (OSQP: y ≥ 0 upper, y ≤ 0 lower).
             let mut keep = [None; 2];
             for (slot, row) in keep.iter_mut().zip(active) {
@@ -1033,21 +1034,20 @@ impl<const N: usize> AxisState<N> {
             cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
             let vals = [u - vprev, u, p];
             vprev = u;
-            let active = active_rows(decode(ws.modes[k], &self.lo, &self.hi));
+            let sides = sides(ws.modes[k]);
             for c in 0..CLASSES {
                 let z = vals[c].clamp(self.lo[c], self.hi[c]);
                 let y = ws.scratch[c][k];
-                let side = active
-                    .iter()
-                    .flatten()
-                    .find(|&&(ac, _)| ac == c)
-                    .map(|&(_, up)| up);
-                let y = match side {
-                    Some(true) => y.max(0.0),
-                    Some(false) => y.min(0.0),
-                    None => 0.0,
+                let y = match sides[c] {
+                    1 => y.max(0.0),
+                    -1 => y.min(0.0),
+                    _ => 0.0,
                 };
-                self.set_row(c, k, z, y);
+                self.s[c][k] = if y != 0.0 {
+                    z + y / self.rho_at(c, k)
+                } else {
+                    z
+                };
             }
         }
         self.info.status = Status::Solved;
@@ -1133,8 +1133,29 @@ fn add_row(rows: [Option<(usize, bool)>; 2], new: (usize, bool)) -> [Option<(usi
 
 /// Stage treatment as one byte: 0 free; 1 + 2·class + upper single; 7 + 2·rate_upper +
 /// velocity_upper double.
-fn encode(stage: Stage) -> u8 {
-    encode_rows(active_rows(stage))
+const STAGE_CODES: usize = 11;
+
+/// Per stage code, the side each row class is active on: 1 upper, −1 lower, 0 inactive.
+const SIDES: [[i8; CLASSES]; STAGE_CODES] = {
+    let mut table = [[0; CLASSES]; STAGE_CODES];
+    let mut code = 1;
+    while code < STAGE_CODES {
+        if code <= 6 {
+            let class = (code - 1) / 2;
+            table[code][class] = if (code - 1) % 2 == 1 { 1 } else { -1 };
+        } else {
+            let bits = code - 7;
+            table[code][RATE] = if bits & 2 != 0 { 1 } else { -1 };
+            table[code][VELOCITY] = if bits & 1 != 0 { 1 } else { -1 };
+        }
+        code += 1;
+    }
+    table
+};
+
+/// The active side of each row class of a stage code ([`SIDES`]; none for a code past them).
+fn sides(code: u8) -> [i8; CLASSES] {
+    SIDES.get(usize::from(code)).copied().unwrap_or([0; CLASSES])
 }
 
 fn encode_pin(class: usize, upper: bool) -> u8 {
