@@ -3,7 +3,8 @@
 //! polish's working arrays), and each keeps only what carries to its next solve
 //! (`qp::AxisState`: the velocities, one shadow s = z + y/ρ per row, the active rows).
 //! Measured: `Planner<512>` 159.6 KiB (235.6 with z and y stored apart, 400.6 with a
-//! workspace per axis), `Catcher` 96.1 KiB.
+//! workspace per axis), `Catcher` 213.1 KiB with its `Planner<512>` (a 1 ms planner's horizon
+//! for a 0.45 m drop).
 
 use softcatch_core::catcher::Catcher;
 use softcatch_core::plan::Planner;
@@ -30,5 +31,9 @@ fn the_six_axes_share_one_workspace() {
     );
     assert!(planner <= 160 * 1024, "Planner<{N}> is {planner} bytes");
     let catcher = size_of::<Catcher>();
-    assert!(catcher <= 128 * 1024, "Catcher is {catcher} bytes");
+    assert!(
+        softcatch_core::catcher::PLANNER_CAPACITY >= 450,
+        "a 1 ms planner must see a 0.45 m drop's 0.45 s to the floor"
+    );
+    assert!(catcher <= 256 * 1024, "Catcher is {catcher} bytes");
 }

@@ -18,7 +18,8 @@
 //!
 //! The worst case on a shared, non-real-time machine is the scheduler's as much as the code's:
 //! run it pinned to one core, e.g.
-//! `taskset -c 0 cargo run --release -p softcatch-benches --bin step-wcet [--json]`.
+//! `taskset -c 0 cargo run --release -p softcatch-benches --bin step-wcet [--json] [--planner-dt S]`
+//! (`--planner-dt` overrides the catcher's planner step, s; the JSON then says `planner_dt_s`).
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -126,14 +127,23 @@ impl PhaseTimes {
 
 /// One catch; pushes the µs of each `step` into `us[phase at the start of the tick]` if timed.
 /// Returns the final plant status.
-fn run(method: Method, rep: usize, us: &mut [PhaseTimes; 5], timed: bool) -> RunStatus {
+fn run(
+    method: Method,
+    planner_dt: Option<f64>,
+    rep: usize,
+    us: &mut [PhaseTimes; 5],
+    timed: bool,
+) -> RunStatus {
     let plant_config = plant_config(rep);
     let mut plant = Plant::new(plant_config).expect("valid plant configuration");
-    let config = CatcherConfig {
+    let mut config = CatcherConfig {
         method,
         contact: contact_for(&plant_config),
         ..CatcherConfig::default()
     };
+    if let Some(dt) = planner_dt {
+        config.planner.dt = dt;
+    }
     let model = (method != Method::FpIc).then(model);
     let mut catcher = Box::new(Catcher::new(config, model).expect("valid catcher configuration"));
     let mut out = TickOutput::default();
@@ -160,13 +170,27 @@ fn run(method: Method, rep: usize, us: &mut [PhaseTimes; 5], timed: bool) -> Run
 }
 
 fn main() {
-    let json = std::env::args().skip(1).any(|a| a == "--json");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let json = args.iter().any(|a| a == "--json");
+    let planner_dt = match args.iter().position(|a| a == "--planner-dt") {
+        Some(i) => match args.get(i + 1).and_then(|v| v.parse::<f64>().ok()) {
+            Some(dt) if dt > 0.0 => Some(dt),
+            _ => {
+                eprintln!("step-wcet: --planner-dt needs a period in seconds, e.g. 0.001");
+                std::process::exit(2);
+            }
+        },
+        None => None,
+    };
+    let planner_dt_used = planner_dt.unwrap_or(CatcherConfig::default().planner.dt);
     let catcher_bytes = size_of::<Catcher>();
     let mut report = serde_json::Map::new();
     if !json {
         println!(
             "step-wcet: Catcher::step wall time on the fixture's 27 cm catch, ≥ {MIN_TICKS} \
-             timed calls per method; size_of::<Catcher>() = {catcher_bytes} bytes ({:.1} KiB)",
+             timed calls per method, planner step {:.0} ms; size_of::<Catcher>() = \
+             {catcher_bytes} bytes ({:.1} KiB)",
+            planner_dt_used * 1e3,
             catcher_bytes as f64 / 1024.0
         );
         println!(
@@ -185,11 +209,11 @@ fn main() {
     }
     for (method, name) in METHODS {
         let mut us: [PhaseTimes; 5] = Default::default();
-        run(method, usize::MAX / 2, &mut us, false);
+        run(method, planner_dt, usize::MAX / 2, &mut us, false);
         let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
         let mut rep = 0;
         while us.iter().map(|p| p.all.len()).sum::<usize>() < MIN_TICKS {
-            let status = run(method, rep, &mut us, true);
+            let status = run(method, planner_dt, rep, &mut us, true);
             *outcomes.entry(format!("{status:?}")).or_default() += 1;
             rep += 1;
         }
@@ -233,6 +257,7 @@ fn main() {
     }
     if json {
         report.insert("catcher_bytes".to_owned(), catcher_bytes.into());
+        report.insert("planner_dt_s".to_owned(), planner_dt_used.into());
         println!("{}", serde_json::Value::Object(report));
     }
 }

@@ -402,7 +402,7 @@ pub unsafe extern "C" fn softcatch_config_default(robot: u32, out: *mut Softcatc
 /// stores it in `*out` and returns [`SOFTCATCH_OK`]; otherwise `*out` is null, a message that
 /// names the field goes to `error` (`error_len` bytes, NUL-terminated; may be null), and the
 /// status says which input was refused. Setup time: allocates, takes milliseconds, and builds
-/// the catcher (about 120 KiB) on the calling thread's stack before moving it to the heap, so
+/// the catcher (about 215 KiB) on the calling thread's stack before moving it to the heap, so
 /// call it from a thread with at least 1 MiB of stack (a process's main thread has 8 MiB).
 ///
 /// # Safety

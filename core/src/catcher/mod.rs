@@ -30,9 +30,9 @@
 //!   Δt / T ticks (T the control period, 1 ms). Between solves the desired velocity moves
 //!   linearly to the plan's first velocity, reaching it on the step's last tick; the slope is
 //!   fed forward as the desired acceleration, and the desired pose integrates the ramp. A 4 ms
-//!   step keeps the horizon of a 27 cm drop near 60 stages, well inside
-//!   `Planner<PLANNER_CAPACITY>`. Without a plan (the object gone) the plate brakes at its
-//!   bounds.
+//!   step keeps the horizon of a 27 cm drop near 100 stages; `Planner<PLANNER_CAPACITY>` holds
+//!   a 1 ms planner's too (`planner.dt = 0.001`). Without a plan (the object gone) the plate
+//!   brakes at its bounds.
 //! - Each solve starts from the *desired* state (the integrated pose and the velocity last
 //!   commanded), not the measured one. The measured pose enters once, on entering PreCatch.
 //! - Worst-case planning time: a planning tick's solves share the planner's work budget,
@@ -88,8 +88,10 @@ pub use forecast::{ForecastTrip, ImpactForecast};
 pub use level::{LevelConfig, LevelState};
 pub use log::{LogRecord, log_flags};
 
-/// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each).
-pub const PLANNER_CAPACITY: usize = 128;
+/// Horizon capacity of the planner, stages (of [`PlannerConfig::dt`] each): 512, so a 1 ms
+/// planner still sees a 0.45 m drop's whole flight to the floor (0.45 s from a plate at 0.5 m)
+/// and a 4 ms one drops of several metres; `size_of::<Catcher>()` stays near 213 KiB.
+pub const PLANNER_CAPACITY: usize = 512;
 
 /// The catcher's weights of the vertical axis: α = 0.15 as the paper, β = γ = 2 instead of 1.
 /// With bounds from the arm the paper's α/β makes the plan descend early and meet the object

@@ -47,10 +47,11 @@
 //! from the unconverged iterate at its next solve.
 //!
 //! Memory is fixed by the capacity N. What carries from one solve to the next
-//! ([`AxisState`]: the iterates, the active rows) is 7·N doubles and N bytes per axis, 28.9 KiB
-//! for N = 512; a solve's scratch ([`Workspace`]: the gains, the x-step's terms, the polish's
-//! arrays) is 8·N doubles and 2·N bytes, 33 KiB, lent by the caller, so the six axes of a
-//! [`crate::plan::Planner`], which solve one after another, share one: 235.6 KiB for N = 512
+//! ([`AxisState`]: the velocities, one number s = z + y/ρ per row for the slack and dual
+//! iterates, the active rows) is 4·N doubles and N bytes per axis, 16.9 KiB for N = 512; a
+//! solve's scratch ([`Workspace`]: the gains, the x-step's terms, the polish's arrays) is 7·N
+//! doubles and 2·N bytes, 29 KiB, lent by the caller, so the six axes of a
+//! [`crate::plan::Planner`], which solve one after another, share one: 159.6 KiB for N = 512
 //! with the object arrays. [`AxisSolver`] is one axis with a workspace of its own.
 //!
 //! # What was measured (`cargo run --release -p softcatch-benches --bin qp-peers`)
