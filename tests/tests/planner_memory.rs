@@ -31,9 +31,32 @@ fn the_six_axes_share_one_workspace() {
     );
     assert!(planner <= 160 * 1024, "Planner<{N}> is {planner} bytes");
     let catcher = size_of::<Catcher>();
-    assert!(
-        softcatch_core::catcher::PLANNER_CAPACITY >= 450,
-        "a 1 ms planner must see a 0.45 m drop's 0.45 s to the floor"
-    );
     assert!(catcher <= 256 * 1024, "Catcher is {catcher} bytes");
+}
+
+/// The catcher's planner capacity holds a 1 ms planner's whole horizon for a 0.45 m drop onto
+/// a plate at 0.5 m: the plan is not cut short.
+#[test]
+fn a_one_millisecond_planner_sees_a_45_cm_drop_to_the_floor() {
+    use nalgebra::{UnitQuaternion, Vector3};
+    use softcatch_core::catcher::{CatcherConfig, PLANNER_CAPACITY};
+    use softcatch_core::predict::Ballistic;
+    use softcatch_core::{Pose, Twist};
+
+    let mut config = CatcherConfig::default().planner;
+    config.dt = 1e-3;
+    let mut planner = Box::new(Planner::<PLANNER_CAPACITY>::new(config).expect("valid planner"));
+    planner.reset(UnitQuaternion::identity());
+    let plate = Vector3::new(0.45, 0.0, 0.5);
+    let ball = Ballistic::free_fall(plate + Vector3::new(0.0, 0.0, 0.45 + config.object_radius))
+        .expect("finite release");
+    let pose = Pose::new(plate, UnitQuaternion::identity());
+    let plan = *planner.plan(0.0, &pose, &Twist::default(), &ball, 0.0);
+    // The ball's lowest point falls 0.95 m to the floor: √(2·0.95/g) ≈ 0.44 s.
+    assert!(!plan.truncated, "{plan:?}");
+    assert!(
+        (430..=450).contains(&plan.horizon),
+        "horizon {}",
+        plan.horizon
+    );
 }
