@@ -758,9 +758,7 @@ impl<const N: usize> AxisState<N> {
 
     /// A cheap fingerprint of the active-set guess, so an unchanged guess is not re-polished.
     fn active_signature(&self, t: usize) -> u64 {
-        (0..t).fold(SIGNATURE_SEED, |h, k| {
-            signature_step(h, self.guess(k))
-        })
+        (0..t).fold(SIGNATURE_SEED, |h, k| signature_step(h, self.guess(k)))
     }
 
     /// Solution polishing (OSQP §5.4), refined by primal–dual active-set rounds: guess the
@@ -1131,8 +1129,8 @@ fn add_row(rows: [Option<(usize, bool)>; 2], new: (usize, bool)) -> [Option<(usi
     }
 }
 
-/// Stage treatment as one byte: 0 free; 1 + 2·class + upper single; 7 + 2·rate_upper +
-/// velocity_upper double.
+/// Number of stage codes. A stage's treatment is one byte: 0 free; 1 + 2·class + upper single;
+/// 7 + 2·rate_upper + velocity_upper double.
 const STAGE_CODES: usize = 11;
 
 /// Per stage code, the side each row class is active on: 1 upper, −1 lower, 0 inactive.
@@ -1155,7 +1153,10 @@ const SIDES: [[i8; CLASSES]; STAGE_CODES] = {
 
 /// The active side of each row class of a stage code ([`SIDES`]; none for a code past them).
 fn sides(code: u8) -> [i8; CLASSES] {
-    SIDES.get(usize::from(code)).copied().unwrap_or([0; CLASSES])
+    SIDES
+        .get(usize::from(code))
+        .copied()
+        .unwrap_or([0; CLASSES])
 }
 
 fn encode_pin(class: usize, upper: bool) -> u8 {
