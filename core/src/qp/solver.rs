@@ -210,6 +210,15 @@ impl<const N: usize> AxisState<N> {
         self.s[c][k] = z + y / self.rho_at(c, k);
     }
 
+    /// Keeps row (c, k)'s z and y when its ρ is divided by `ratio` (old ρ / new ρ):
+    /// s − Π(s) = y/ρ scales by it.
+    #[inline(always)]
+    fn rescale_row(&mut self, c: usize, k: usize, ratio: f64) {
+        let s = self.s[c][k];
+        let z = s.clamp(self.lo[c], self.hi[c]);
+        self.s[c][k] = z + (s - z) * ratio;
+    }
+
     /// Keeps every row's (z, y) across a change of ρ: `old(c, k)` is the ρ row (c, k) had, and
     /// `self.rho_at` gives the new one.
     fn rescale(&mut self, old: impl Fn(usize, usize) -> f64) {
@@ -218,9 +227,7 @@ impl<const N: usize> AxisState<N> {
                 let new = self.rho_at(c, k);
                 let was = old(c, k);
                 if new != was {
-                    let s = self.s[c][k];
-                    let z = s.clamp(self.lo[c], self.hi[c]);
-                    self.s[c][k] = z + (s - z) * (was / new);
+                    self.rescale_row(c, k, was / new);
                 }
             }
         }
@@ -353,9 +360,7 @@ impl<const N: usize> AxisState<N> {
                         } else {
                             (self.rho[c], self.rho_weak[c])
                         };
-                        let s = self.s[c][k];
-                        let z = s.clamp(self.lo[c], self.hi[c]);
-                        self.s[c][k] = z + (s - z) * (r_old / r_new);
+                        self.rescale_row(c, k, r_old / r_new);
                     }
                 }
             }
