@@ -6,6 +6,11 @@
 //! falls; storage stays at the capacity `N` and the tail is simply not used), warm-starts each
 //! axis from its previous solution shifted by the time elapsed, and solves.
 //!
+//! Where an axis's new problem is the tail of its last one (the same reference, and the axis
+//! where its plan said it would be), the shifted plan is checked against the termination
+//! criteria before anything else and returned if it meets them ([`Settings::warm_check`]):
+//! a nominal tick then costs two sweeps per axis instead of a polish round.
+//!
 //! The six solves of one plan share [`PlannerConfig::work_budget`], so a plan's time is
 //! bounded by the configuration, not by the data. A solve that runs out of budget returns its
 //! bound-respecting iterate (the plan is [`PlanStatus::Degraded`]) and the next plan continues
@@ -299,6 +304,10 @@ pub struct Planner<const N: usize> {
     zeros: [f64; N],
     reference_orientation: UnitQuaternion<f64>,
     last_time: Option<f64>,
+    /// The object estimate and its epoch of the last plan.
+    last_object: Option<(Ballistic, f64)>,
+    /// Each axis's measured (position, velocity) of the last plan.
+    last_state: [(f64, f64); AXES],
     plan: Plan,
 }
 
@@ -328,6 +337,8 @@ impl<const N: usize> Planner<N> {
             zeros: [0.0; N],
             reference_orientation: UnitQuaternion::identity(),
             last_time: None,
+            last_object: None,
+            last_state: [(0.0, 0.0); AXES],
             plan: Plan::default(),
         })
     }
@@ -375,6 +386,7 @@ impl<const N: usize> Planner<N> {
     pub fn reset(&mut self, orientation: UnitQuaternion<f64>) {
         self.reference_orientation = orientation;
         self.last_time = None;
+        self.last_object = None;
         for s in &mut self.solvers {
             s.cold_start();
         }
@@ -506,6 +518,8 @@ impl<const N: usize> Planner<N> {
             _ => usize::MAX,
         };
         self.last_time = Some(now);
+        let same_object = self.last_object == Some((*object, object_time));
+        self.last_object = Some((*object, object_time));
         let rotation = self.rotation_vector(&pose.orientation);
         let measured = [
             (pose.position.x, twist.linear.x),
@@ -527,6 +541,21 @@ impl<const N: usize> Planner<N> {
                 let _ = self.solvers[i].set_rate_limits(v, a);
             }
             let solver = &mut self.solvers[i];
+            // The new problem is the old one's tail if the axis got where its plan said and its
+            // reference is the same (the object estimate, for the translations; the rotations'
+            // is zero): then the shifted plan is likely still optimal, and the solver checks
+            // that before polishing (`Settings::warm_check`).
+            let tail = (same_object || i >= 3)
+                && shift != usize::MAX
+                && as_planned(
+                    self.last_state[i],
+                    solver.solution(),
+                    shift,
+                    dt,
+                    measured[i],
+                );
+            solver.set_warm_check(cfg.settings.warm_check && tail);
+            self.last_state[i] = measured[i];
             // What the axes before left, less one polish round for each axis after this one.
             let reserved = POLISH_ROUND_WORK * (AXES - 1 - n) as u32;
             let share = work_left
@@ -625,4 +654,19 @@ impl<const N: usize> Planner<N> {
         }
         None
     }
+}
+
+/// `true` if an axis that was at `last` (position, velocity) and followed `plan` for `shift`
+/// steps of `dt` is at `now`, to rounding.
+fn as_planned(last: (f64, f64), plan: &[f64], shift: usize, dt: f64, now: (f64, f64)) -> bool {
+    if shift == 0 || shift > plan.len() {
+        return false;
+    }
+    let (mut p, mut v) = last;
+    for &u in &plan[..shift] {
+        p += dt * u;
+        v = u;
+    }
+    let close = |a: f64, b: f64| libm::fabs(a - b) <= 1e-9 * (1.0 + libm::fabs(b));
+    close(p, now.0) && close(v, now.1)
 }

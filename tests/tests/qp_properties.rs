@@ -622,3 +622,67 @@ fn rate_limits_changed_at_run_time_solve_the_problem_with_those_limits() {
     assert!(warm.set_rate_limits(1.0, -1.0).is_err());
     assert_eq!(warm.config(), &before);
 }
+
+/// The warm-start check: on the exact tail of a solved problem (the object's fall one step
+/// later, the axis where its plan put it) the shifted plan is returned without a polish, and
+/// it is the optimum a fresh solve finds; with the object's velocity changed by 1 cm/s the
+/// check refuses the stale plan and the solve polishes.
+#[test]
+fn the_warm_check_returns_a_still_optimal_plan_and_only_that() {
+    let dt = 1e-3;
+    let ball = Ballistic::free_fall(Vector3::new(0.45, 0.0, 0.5 + 0.27 + 0.0475)).unwrap();
+    let (vo, po) = fall(&ball, 0, 390, dt);
+    let mut s = solver(z_axis(dt));
+    let first = AxisData {
+        position: 0.5,
+        velocity: 0.0,
+        object_velocity: &vo,
+        object_position: &po,
+    };
+    assert!(s.solve(&first).status.is_solved());
+    let plan: Vec<f64> = s.solution().to_vec();
+    let (vo1, po1) = fall(&ball, 1, 389, dt);
+    let tail = AxisData {
+        position: 0.5 + dt * plan[0],
+        velocity: plan[0],
+        object_velocity: &vo1,
+        object_position: &po1,
+    };
+    s.shift(1);
+    let info = *s.solve(&tail);
+    assert!(info.status.is_solved(), "{info:?}");
+    assert_eq!((info.polish_attempts, info.iterations), (0, 0), "{info:?}");
+    let mut fresh = solver(z_axis(dt));
+    assert!(fresh.solve(&tail).status.is_solved());
+    let dv = max_abs_diff(s.solution(), fresh.solution());
+    assert!(
+        dv <= 1e-9,
+        "warm-checked plan differs from a fresh solve by {dv:e} m/s"
+    );
+    check_kkt("warm-checked tail", &z_axis(dt), &tail, &s);
+
+    // The same shift with the object 1 cm/s faster: not the tail any more.
+    let faster: Vec<f64> = vo1.iter().map(|v| v - 0.01).collect();
+    let changed = AxisData {
+        object_velocity: &faster,
+        ..tail
+    };
+    let mut s2 = solver(z_axis(dt));
+    s2.solve(&first);
+    s2.shift(1);
+    let info = *s2.solve(&changed);
+    assert!(info.status.is_solved(), "{info:?}");
+    assert!(info.polish_attempts >= 1, "{info:?}");
+    let mut fresh = solver(z_axis(dt));
+    fresh.solve(&changed);
+    let dv = max_abs_diff(s2.solution(), fresh.solution());
+    assert!(dv <= 1e-6, "changed problem: {dv:e} m/s from a fresh solve");
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}

@@ -6,8 +6,8 @@
 //! then re-solves tick 10's six axis problems warm from their own solutions, where one
 //! polish round confirms the optimum: best of 20 batches of 200 solves. It also prints the
 //! median plan time of the whole sequence, best of 5 runs (the planner's own timing, six
-//! axes per tick). Pin it to one core: `taskset -c 1 cargo run --release -p softcatch-benches
-//! --bin qp-round [-- --noisy]`.
+//! axes per tick; `--no-warm-check` plans without `Settings::warm_check`). Pin it to one core:
+//! `taskset -c 1 cargo run --release -p softcatch-benches --bin qp-round [-- --noisy]`.
 
 use std::time::Instant;
 
@@ -17,8 +17,10 @@ use softcatch_core::qp::{AxisSolver, Settings};
 const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
 
 fn main() {
-    let noisy = std::env::args().skip(1).any(|a| a == "--noisy");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let noisy = args.iter().any(|a| a == "--noisy");
     let mut scenario = Scenario::paper_drop("drop_1ms", 1e-3);
+    scenario.planner.settings.warm_check = !args.iter().any(|a| a == "--no-warm-check");
     if noisy {
         scenario.noise = Some(EstimateNoise {
             position_std: 0.002,
@@ -73,4 +75,19 @@ fn main() {
         }
     }
     println!("plan median over the sequence (six axes, best of 5 runs): {best:.1} µs");
+    // Where the sequence's work went, per axis: polish rounds, ADMM iterations, and solves the
+    // warm-start check ended (solved without a polish or an iteration).
+    println!(
+        "{:<4} {:>8} {:>10} {:>12}",
+        "axis", "rounds", "iterations", "warm solves"
+    );
+    for (i, name) in AXIS_NAMES.iter().enumerate() {
+        let infos = || ticks.iter().map(move |t| t.plan.axes[i]);
+        let rounds: u32 = infos().map(|a| a.polish_attempts).sum();
+        let iterations: u32 = infos().map(|a| a.iterations).sum();
+        let warm = infos()
+            .filter(|a| a.status.is_solved() && a.polish_attempts == 0 && a.iterations == 0)
+            .count();
+        println!("{name:<4} {rounds:>8} {iterations:>10} {warm:>12}");
+    }
 }

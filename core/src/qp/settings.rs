@@ -125,6 +125,13 @@ pub struct Settings {
     pub check_interval: u32,
     /// Polishing policy.
     pub polish: Polish,
+    /// Check first whether the warm start already meets the termination criteria, and return
+    /// it if it does (one residual evaluation, 1 work unit; [`super::Status::Solved`] with
+    /// [`super::PolishStatus::NotAttempted`]). In a receding horizon whose new problem is the
+    /// tail of the last one (the same object estimate, the state reached as planned, the same
+    /// bounds), the shifted solution is still optimal (Bellman), so the solve costs two sweeps
+    /// instead of a polish round. Default `true`.
+    pub warm_check: bool,
     /// Active-set correction rounds per polish (1 is OSQP's single polish).
     pub polish_rounds: u32,
     /// Cap on the work of one solve, in iteration equivalents: an ADMM iteration or a
@@ -159,6 +166,7 @@ impl Default for Settings {
             max_iter: 400,
             check_interval: 5,
             polish: Polish::Eager,
+            warm_check: true,
             polish_rounds: 8,
             work_budget: u32::MAX,
         }

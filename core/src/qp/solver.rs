@@ -319,6 +319,13 @@ impl<const N: usize> AxisState<N> {
         Ok(())
     }
 
+    /// Turns the warm-start check of the following solves on or off ([`Settings::warm_check`]):
+    /// a run-time setting, so a receding-horizon caller can ask for it where the new problem is
+    /// the tail of the last one.
+    pub fn set_warm_check(&mut self, on: bool) {
+        self.settings.warm_check = on;
+    }
+
     /// Sets the work budget of the following solves ([`Settings::work_budget`]; at least 1):
     /// a run-time setting, so a caller can share one budget among several solvers.
     pub fn set_work_budget(&mut self, budget: u32) {
@@ -396,8 +403,22 @@ impl<const N: usize> AxisState<N> {
             return &self.info;
         }
         let t = data.horizon();
+        let warm = self.horizon > 0;
         self.extend_warm_start(data, t);
         self.horizon = t;
+        // Only where the budget leaves a polish round after the check.
+        if self.settings.warm_check
+            && warm
+            && !resumed
+            && self.settings.work_budget >= 1 + POLISH_ROUND_WORK
+            && self.spend(1)
+        {
+            let res = self.residuals(data);
+            if res.prim <= res.eps_prim && res.dual <= res.eps_dual {
+                self.finish(data, Status::Solved, res);
+                return &self.info;
+            }
+        }
 
         let mut last_polish_signature = None;
         let mut previous_signature = None;
@@ -783,7 +804,7 @@ impl<const N: usize> AxisState<N> {
         }
         self.guess_signature = h;
         for _ in 0..self.settings.polish_rounds {
-            if !self.spend(2) {
+            if !self.spend(POLISH_ROUND_WORK) {
                 return false;
             }
             self.info.polish_attempts += 1;
@@ -1086,6 +1107,9 @@ impl<const N: usize> AxisState<N> {
         }
     }
 }
+
+/// Work units of one polish round ([`Settings::work_budget`]).
+const POLISH_ROUND_WORK: u32 = 2;
 
 const SIGNATURE_SEED: u64 = 0xcbf2_9ce4_8422_2325;
 
