@@ -410,7 +410,7 @@ impl<const N: usize> AxisState<N> {
         if self.settings.warm_check
             && warm
             && !resumed
-            && self.settings.work_budget >= 1 + POLISH_ROUND_WORK
+            && self.settings.work_budget > POLISH_ROUND_WORK
             && self.spend(1)
         {
             let res = self.residuals(data);
