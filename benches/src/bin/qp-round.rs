@@ -4,10 +4,18 @@
 //! Records the benchmark drop of `qp-peers` at Δt = 1 ms (DESIGN §4; `--noisy` re-draws the
 //! object estimate every tick with 2 mm / 20 mm/s noise, as `qp-peers`' perturbed sequence),
 //! then re-solves tick 10's six axis problems warm from their own solutions, where one
-//! polish round confirms the optimum: best of 20 batches of 200 solves. It also prints the
-//! median plan time of the whole sequence, best of 5 runs (the planner's own timing, six
-//! axes per tick; `--no-warm-check` plans without `Settings::warm_check`). Pin it to one core:
-//! `taskset -c 1 cargo run --release -p softcatch-benches --bin qp-round [-- --noisy]`.
+//! polish round confirms the optimum: best of 20 batches of 200 solves. Then the plan time of
+//! the whole sequence (the planner's own timing, six axes per tick; each tick's best of 5 runs):
+//! median, p99 and max, the degraded plans, and per axis where the work went (polish rounds,
+//! ADMM iterations, solves the warm-start check ended).
+//!
+//! Options: `--noisy`; `--no-warm-check` (plans without `Settings::warm_check`);
+//! `--work-budget U` (the planner's shared budget, units); `--sequence-only` (record the
+//! sequence and stop, for an instruction counter: wall clocks on a shared VM move by tens of
+//! percent between runs, instruction counts do not). Pin it to one core:
+//! `taskset -c 1 cargo run --release -p softcatch-benches --bin qp-round [-- --noisy]`, or count:
+//! `valgrind --tool=callgrind --toggle-collect='*plan_with*' target/release/qp-round --noisy
+//! --sequence-only` (instructions inside `Planner::plan_with` over the 294 ticks).
 
 use std::time::Instant;
 
@@ -21,6 +29,15 @@ fn main() {
     let noisy = args.iter().any(|a| a == "--noisy");
     let mut scenario = Scenario::paper_drop("drop_1ms", 1e-3);
     scenario.planner.settings.warm_check = !args.iter().any(|a| a == "--no-warm-check");
+    if let Some(i) = args.iter().position(|a| a == "--work-budget") {
+        match args.get(i + 1).and_then(|v| v.parse().ok()) {
+            Some(b) => scenario.planner.work_budget = b,
+            None => {
+                eprintln!("qp-round: --work-budget needs a whole number of work units");
+                std::process::exit(2);
+            }
+        }
+    }
     if noisy {
         scenario.noise = Some(EstimateNoise {
             position_std: 0.002,
@@ -30,6 +47,12 @@ fn main() {
     }
     let mut ticks: Vec<TickRecord> = Vec::new();
     run(&scenario, true, |t| ticks.push(t));
+    if args.iter().any(|a| a == "--sequence-only") {
+        // One pass of the sequence and nothing else, for instruction counters (e.g. callgrind
+        // with `--toggle-collect='*plan_with*'`).
+        println!("{} ticks", ticks.len());
+        return;
+    }
     let Some(tick) = ticks.get(10) else {
         eprintln!("qp-round: the sequence ended before tick 10");
         std::process::exit(1);
@@ -65,16 +88,43 @@ fn main() {
             best * 1e3 / t as f64 / per_solve.max(1.0)
         );
     }
-    let mut best = f64::MAX;
-    for _ in 0..5 {
-        let mut us = Vec::new();
-        run(&scenario, false, |t| us.push(t.plan_time * 1e6));
-        us.sort_by(f64::total_cmp);
-        if let Some(&m) = us.get(us.len() / 2) {
-            best = best.min(m);
+    // Per tick, the best of 5 runs (a preemption of one run voted out).
+    let mut best: Vec<f64> = ticks.iter().map(|t| t.plan_time * 1e6).collect();
+    for _ in 0..4 {
+        let mut k = 0;
+        run(&scenario, false, |t| {
+            if let Some(b) = best.get_mut(k) {
+                *b = b.min(t.plan_time * 1e6);
+            }
+            k += 1;
+        });
+    }
+    let mut sorted = best.clone();
+    sorted.sort_by(f64::total_cmp);
+    let at = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+    println!(
+        "plan time over the sequence (six axes, each tick's best of 5 runs): median {:.1} µs, \
+         p99 {:.1} µs, max {:.1} µs (tick {})",
+        at(0.5),
+        at(0.99),
+        at(1.0),
+        best.iter().position(|&b| b == at(1.0)).unwrap_or(0)
+    );
+    // Degraded plans (a solve out of budget) and the longest run of them.
+    let (mut degraded, mut run_len, mut longest) = (0, 0, 0);
+    for t in &ticks {
+        if t.plan.status == softcatch_core::plan::PlanStatus::Degraded {
+            degraded += 1;
+            run_len += 1;
+            longest = longest.max(run_len);
+        } else {
+            run_len = 0;
         }
     }
-    println!("plan median over the sequence (six axes, best of 5 runs): {best:.1} µs");
+    println!(
+        "degraded plans: {degraded} of {} ticks, at most {longest} in a row",
+        ticks.len()
+    );
     // Where the sequence's work went, per axis: polish rounds, ADMM iterations, and solves the
     // warm-start check ended (solved without a polish or an iteration).
     println!(

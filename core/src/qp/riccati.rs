@@ -189,6 +189,34 @@ pub(crate) fn polish_backward(
                 q_p = tq_p - gp * kappa[k];
                 q_v = 0.0;
             }
+            // The velocity and rate laws in closed form: (k1, k2) = (0, 0) and (0, 1) in the
+            // general update below.
+            Some((VELOCITY, c)) => {
+                kp[k] = 0.0;
+                kv[k] = 0.0;
+                kappa[k] = c;
+                // s' = (p + Δt c, c): P = diag(P̃_pp, 0); q = (q̃_p − P̃_pp Δt c − P̃_pv c, 0).
+                p_pp = t_pp;
+                p_pv = 0.0;
+                p_vv = 0.0;
+                q_p = tq_p - (t_pp * (dt * c) + t_pv * c);
+                q_v = 0.0;
+            }
+            Some((RATE, c)) => {
+                kp[k] = 0.0;
+                kv[k] = 1.0;
+                kappa[k] = c;
+                // s' = F s + f with F = [[1, Δt], [0, 1]], f = (Δt c, c).
+                let m12 = t_pp * dt + t_pv;
+                let m22 = t_pv * dt + t_vv;
+                p_pp = t_pp;
+                p_pv = m12;
+                p_vv = w.alpha + dt * m12 + m22;
+                let r1 = tq_p - (t_pp * (dt * c) + t_pv * c);
+                let r2 = tq_v - (t_pv * (dt * c) + t_vv * c);
+                q_p = r1;
+                q_v = g - w.alpha * c + dt * r1 + r2;
+            }
             Some((class, bound)) => {
                 let (k1, k2, c) = Stage::law(class, bound, dt);
                 kp[k] = k1;

@@ -765,6 +765,7 @@ impl<const N: usize> AxisState<N> {
     /// lower-active if z − l < −y, upper-active if u − z < y; of several, the one with the
     /// largest |y| wins. With z = Π(s) and y = ρ(s − Π(s)) that is: s outside the row's
     /// bounds, on the side it is out.
+    #[inline(always)]
     fn guess(&self, k: usize) -> u8 {
         let mut best = 0;
         let mut best_y = 0.0;
