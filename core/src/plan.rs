@@ -308,6 +308,9 @@ pub struct Planner<const N: usize> {
     last_object: Option<(Ballistic, f64)>,
     /// Each axis's measured (position, velocity) of the last plan.
     last_state: [(f64, f64); AXES],
+    /// Set by [`Planner::prime_with`]: the next plan's warm start is that plan shifted by the
+    /// time since its object's epoch, not since the last plan.
+    primed: bool,
     plan: Plan,
 }
 
@@ -339,6 +342,7 @@ impl<const N: usize> Planner<N> {
             last_time: None,
             last_object: None,
             last_state: [(0.0, 0.0); AXES],
+            primed: false,
             plan: Plan::default(),
         })
     }
@@ -387,6 +391,7 @@ impl<const N: usize> Planner<N> {
         self.reference_orientation = orientation;
         self.last_time = None;
         self.last_object = None;
+        self.primed = false;
         for s in &mut self.solvers {
             s.cold_start();
         }
@@ -440,6 +445,27 @@ impl<const N: usize> Planner<N> {
         object_time: f64,
     ) -> &Plan {
         self.plan_with(now, pose, twist, object, object_time, &mut ())
+    }
+
+    /// Plans, before an object is released, the catch of `object` as it will fall from its
+    /// release: `object`'s epoch is the release, and the plan is solved as at that instant from
+    /// the EE `pose` and `twist` (the state the catch will start from). The next plan of the
+    /// catch — [`Self::plan_with`] once the object is in flight, with its own epoch — starts warm
+    /// from this one, shifted by the time since that epoch, so its first tick is not cold. Call
+    /// it on the ticks before the release, after [`Self::reset`] and before the catch's first
+    /// plan: each call continues an unfinished solve within the work budget, and a plan that is
+    /// [`PlanStatus::Planned`] needs no further call. A plan made after it in real time refuses
+    /// it ([`PlanStatus::InvalidInput`], `now`).
+    pub fn prime_with(
+        &mut self,
+        pose: &Pose,
+        twist: &Twist,
+        object: &Ballistic,
+        bounds: &mut impl AxisBoundsHook,
+    ) -> &Plan {
+        self.plan_with(0.0, pose, twist, object, 0.0, bounds);
+        self.primed = !matches!(self.plan.status, PlanStatus::InvalidInput(_));
+        &self.plan
     }
 
     /// The solutions of `axes` from this tick's solves, indexed by axis (the others empty).
@@ -513,8 +539,10 @@ impl<const N: usize> Planner<N> {
         }
 
         // Warm start: shift each axis by the steps elapsed since the last plan.
-        let shift = match self.last_time {
-            Some(last) if now >= last => libm::round((now - last) / dt) as usize,
+        // A primed plan was solved at its object's epoch (virtual time 0): it is `since` old.
+        let shift = match (core::mem::take(&mut self.primed), self.last_time) {
+            (true, _) if since >= 0.0 => libm::round(since / dt) as usize,
+            (false, Some(last)) if now >= last => libm::round((now - last) / dt) as usize,
             _ => usize::MAX,
         };
         self.last_time = Some(now);
@@ -659,7 +687,7 @@ impl<const N: usize> Planner<N> {
 /// `true` if an axis that was at `last` (position, velocity) and followed `plan` for `shift`
 /// steps of `dt` is at `now`, to rounding.
 fn as_planned(last: (f64, f64), plan: &[f64], shift: usize, dt: f64, now: (f64, f64)) -> bool {
-    if shift == 0 || shift > plan.len() {
+    if shift > plan.len() {
         return false;
     }
     let (mut p, mut v) = last;

@@ -14,6 +14,7 @@
 //! impact_rebound = 0.5             # of the impact jump also kept free on its other side
 //! post_catch_speed_fraction = 0.65 # of the joint velocity limits after contact
 //! kmp_lateral = false
+//! expected_release = [0.45, 0.0, 0.8175] # m, in O: plan the catch before the release
 //!
 //! [planner]
 //! dt = 0.004                      # s, a whole number of controller periods
@@ -345,6 +346,7 @@ struct CatcherSection {
     kmp_lateral: Option<bool>,
     max_downward_acceleration: Option<f64>,
     rate_recovery: Option<f64>,
+    expected_release: Option<[f64; 3]>,
     impact_duration: Option<f64>,
     object_mass: Option<f64>,
     restitution: Option<f64>,
@@ -450,6 +452,9 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
         k.max_downward_acceleration,
     );
     set(&mut c.rate_recovery, k.rate_recovery);
+    if let Some(p) = k.expected_release {
+        c.expected_release = Some(p);
+    }
     set(&mut c.impact_duration, k.impact_duration);
     set(&mut c.object.object_mass, k.object_mass);
     set(&mut c.object.restitution, k.restitution);
@@ -863,6 +868,27 @@ mod tests {
         );
         let off = parse_robot("[robot.collision]\nfrom_forecast = false\n", "t.toml").unwrap();
         assert_eq!(off.collision.from_forecast, None);
+    }
+
+    #[test]
+    fn the_expected_release_point_is_read_and_checked() {
+        let base = CatcherConfig::default();
+        assert_eq!(parse("", "t.toml", base).unwrap().expected_release, None);
+        let c = parse(
+            "[catcher]\nexpected_release = [0.45, 0.0, 0.8175]\n",
+            "t.toml",
+            base,
+        )
+        .unwrap();
+        assert_eq!(c.expected_release, Some([0.45, 0.0, 0.8175]));
+        let e = parse(
+            "[catcher]\nexpected_release = [0.45, 0.0]\n",
+            "t.toml",
+            base,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("expected_release"), "{e}");
     }
 
     #[test]

@@ -13,13 +13,16 @@
 //! costliest tick of a catch, e.g. the cold first plan, with a preemption of one catch's tick
 //! voted out); and `size_of::<Catcher>()`. With `--json` it prints one JSON object instead:
 //! `{"fp-ic":{"idle":{"median_us":..,"p99_us":..,"p999_us":..,"max_us":..,
-//! "worst_tick_median_us":..,"ticks":..},..},.., "catcher_bytes":..}` (phase keys `idle`,
+//! "worst_tick_median_us":..,"worst_tick_index":..,"ticks":..},..},.., "catcher_bytes":..}` (phase keys `idle`,
 //! `precatch`, `postcatch`, `hold`, `fault`; a phase that was never timed is left out).
 //!
 //! The worst case on a shared, non-real-time machine is the scheduler's as much as the code's:
 //! run it pinned to one core, e.g.
 //! `taskset -c 0 cargo run --release -p softcatch-benches --bin step-wcet [--json] [--planner-dt S]`
 //! (`--planner-dt` overrides the catcher's planner step, s; the JSON then says `planner_dt_s`).
+//! `--prime`: the arm waits 50 ms at rest before each release with the nominal release point
+//! announced (`CatcherConfig::expected_release`), so the catcher plans the catch in Idle; those
+//! Idle ticks are timed too (the JSON says `primed`).
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -115,21 +118,26 @@ impl PhaseTimes {
         self.by_tick.entry(tick).or_default().push(us);
     }
 
-    /// The largest median over the tick indices seen in at least half of the catches.
-    fn worst_tick_median(&self, catches: usize) -> Option<f64> {
+    /// The largest median over the tick indices seen in at least half of the catches, and its
+    /// tick index (from the start of the catch, the wait before a primed release included).
+    fn worst_tick_median(&self, catches: usize) -> Option<(usize, f64)> {
         self.by_tick
-            .values()
-            .filter(|v| 2 * v.len() >= catches)
-            .filter_map(|v| Summary::of(v).map(|s| s.median))
-            .reduce(f64::max)
+            .iter()
+            .filter(|(_, v)| 2 * v.len() >= catches)
+            .filter_map(|(&k, v)| Summary::of(v).map(|s| (k, s.median)))
+            .reduce(|a, b| if b.1 > a.1 { b } else { a })
     }
 }
+
+/// Ticks the arm waits at rest before the release with `--prime`: 50 ms.
+const PRIME_TICKS: usize = 50;
 
 /// One catch; pushes the µs of each `step` into `us[phase at the start of the tick]` if timed.
 /// Returns the final plant status.
 fn run(
     method: Method,
     planner_dt: Option<f64>,
+    prime: bool,
     rep: usize,
     us: &mut [PhaseTimes; 5],
     timed: bool,
@@ -144,23 +152,47 @@ fn run(
     if let Some(dt) = planner_dt {
         config.planner.dt = dt;
     }
+    if prime {
+        // The dropper's announced point: the nominal release, not this repetition's.
+        config.expected_release = Some(PlantConfig::default().ball0.position.into());
+    }
     let model = (method != Method::FpIc).then(model);
     let mut catcher = Box::new(Catcher::new(config, model).expect("valid catcher configuration"));
     let mut out = TickOutput::default();
     let mut obs = *plant.observation();
-    for tick in 0..RUN_TICKS {
-        let phase = catcher.phase();
-        let tick_input = input(&obs, matches!(phase, Phase::Idle | Phase::PreCatch));
-        let t0 = Instant::now();
-        catcher.step(&tick_input, &mut out);
-        let dt = t0.elapsed();
+    let time = |k: usize, phase: Phase, us: &mut [PhaseTimes; 5], dt: std::time::Duration| {
         if timed {
-            let k = PHASES
+            let k_phase = PHASES
                 .iter()
                 .position(|(p, _)| *p == phase)
                 .expect("every phase is listed");
-            us[k].push(tick, dt.as_secs_f64() * 1e6);
+            us[k_phase].push(k, dt.as_secs_f64() * 1e6);
         }
+    };
+    // With `prime`, the arm first waits at rest (the clock running, no object information)
+    // and the catch's clock is shifted by the wait.
+    let wait_ticks = if prime { PRIME_TICKS } else { 0 };
+    let wait = wait_ticks as f64 * 1e-3;
+    for k in 0..wait_ticks {
+        let mut tick_input = input(&obs, false);
+        tick_input.robot.time = k as f64 * 1e-3;
+        tick_input.wrench_time = tick_input.robot.time;
+        let phase = catcher.phase();
+        let t0 = Instant::now();
+        catcher.step(&tick_input, &mut out);
+        time(k, phase, us, t0.elapsed());
+    }
+    for tick in 0..RUN_TICKS {
+        let phase = catcher.phase();
+        let mut tick_input = input(&obs, matches!(phase, Phase::Idle | Phase::PreCatch));
+        tick_input.robot.time += wait;
+        tick_input.wrench_time += wait;
+        if let Some(o) = &mut tick_input.object {
+            o.time += wait;
+        }
+        let t0 = Instant::now();
+        catcher.step(&tick_input, &mut out);
+        time(wait_ticks + tick, phase, us, t0.elapsed());
         obs = *plant.step(Some(&out.torque));
         if obs.status != RunStatus::Running {
             break;
@@ -183,18 +215,24 @@ fn main() {
         None => None,
     };
     let planner_dt_used = planner_dt.unwrap_or(CatcherConfig::default().planner.dt);
+    let prime = args.iter().any(|a| a == "--prime");
     let catcher_bytes = size_of::<Catcher>();
     let mut report = serde_json::Map::new();
     if !json {
         println!(
             "step-wcet: Catcher::step wall time on the fixture's 27 cm catch, ≥ {MIN_TICKS} \
-             timed calls per method, planner step {:.0} ms; size_of::<Catcher>() = \
+             timed calls per method, planner step {:.0} ms{}; size_of::<Catcher>() = \
              {catcher_bytes} bytes ({:.1} KiB)",
             planner_dt_used * 1e3,
+            if prime {
+                ", primed during 50 ms at rest"
+            } else {
+                ""
+            },
             catcher_bytes as f64 / 1024.0
         );
         println!(
-            "{:<7} {:<10} {:>7} {:>10} {:>10} {:>10} {:>10} {:>8} {:>8} {:>13}",
+            "{:<7} {:<10} {:>7} {:>10} {:>10} {:>10} {:>10} {:>8} {:>8} {:>13} {:>6}",
             "method",
             "phase",
             "ticks",
@@ -204,16 +242,17 @@ fn main() {
             "max µs",
             "max/300",
             "> 1 ms",
-            "worst tick µs"
+            "worst tick µs",
+            "tick"
         );
     }
     for (method, name) in METHODS {
         let mut us: [PhaseTimes; 5] = Default::default();
-        run(method, planner_dt, usize::MAX / 2, &mut us, false);
+        run(method, planner_dt, prime, usize::MAX / 2, &mut us, false);
         let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
         let mut rep = 0;
         while us.iter().map(|p| p.all.len()).sum::<usize>() < MIN_TICKS {
-            let status = run(method, planner_dt, rep, &mut us, true);
+            let status = run(method, planner_dt, prime, rep, &mut us, true);
             *outcomes.entry(format!("{status:?}")).or_default() += 1;
             rep += 1;
         }
@@ -222,7 +261,9 @@ fn main() {
             let Some(s) = Summary::of(&samples.all) else {
                 continue;
             };
-            let worst_tick = samples.worst_tick_median(rep).unwrap_or(f64::NAN);
+            let (worst_index, worst_tick) = samples
+                .worst_tick_median(rep)
+                .map_or((None, f64::NAN), |(k, us)| (Some(k), us));
             if json {
                 phases.insert(
                     (*phase).to_owned(),
@@ -232,6 +273,7 @@ fn main() {
                         "p999_us": s.p999,
                         "max_us": s.max,
                         "worst_tick_median_us": worst_tick,
+                        "worst_tick_index": worst_index,
                         "ticks": s.count,
                     }),
                 );
@@ -239,13 +281,14 @@ fn main() {
                 let slow = samples.all.iter().filter(|&&t| t > SLOW_US).count();
                 println!(
                     "{name:<7} {phase:<10} {:>7} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>7.1} % \
-                     {slow:>8} {worst_tick:>13.2}",
+                     {slow:>8} {worst_tick:>13.2} {:>6}",
                     s.count,
                     s.median,
                     s.p99,
                     s.p999,
                     s.max,
-                    100.0 * s.max / BUDGET_US
+                    100.0 * s.max / BUDGET_US,
+                    worst_index.map_or("-".to_owned(), |k| format!("@{k}"))
                 );
             }
         }
@@ -258,6 +301,7 @@ fn main() {
     if json {
         report.insert("catcher_bytes".to_owned(), catcher_bytes.into());
         report.insert("planner_dt_s".to_owned(), planner_dt_used.into());
+        report.insert("primed".to_owned(), prime.into());
         println!("{}", serde_json::Value::Object(report));
     }
 }

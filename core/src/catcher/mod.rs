@@ -219,6 +219,12 @@ pub struct CatcherConfig {
     /// After contact: the plate levelled under the object's load and steered to keep the object
     /// near its centre ([`level`](LevelConfig)). Default [`LevelConfig::default`] (on).
     pub level: LevelConfig,
+    /// Where the object will be let go, if known before it is (m, in `O`; e.g. a dropper's
+    /// fixed release point): the velocity-matching methods then solve the catch's plan on the
+    /// Idle ticks before any object information ([`crate::plan::Planner::prime_with`], within
+    /// the work budget, until it is solved), so the first PreCatch plan starts warm instead of
+    /// cold. The release itself still comes as object information. Default `None`.
+    pub expected_release: Option<[f64; 3]>,
 }
 
 impl Default for CatcherConfig {
@@ -261,6 +267,7 @@ impl Default for CatcherConfig {
             joint_elasticity: Some(JointElasticity::default()),
             collision: CollisionThresholds::catching(),
             level: LevelConfig::default(),
+            expected_release: None,
         }
     }
 }
@@ -311,6 +318,9 @@ impl CatcherConfig {
         }
         self.collision.validate()?;
         self.level.validate()?;
+        if let Some(p) = &self.expected_release {
+            all_finite("catcher.expected_release", p.iter())?;
+        }
         self.replan_period()?;
         Ok(())
     }
@@ -535,6 +545,8 @@ pub struct Catcher {
     started: bool,
     last_time: f64,
     ticks_since_plan: u32,
+    /// The plan for [`CatcherConfig::expected_release`] is solved (or cannot be).
+    primed: bool,
     initial: Pose,
     posture: Vector7,
     desired: Pose,
@@ -596,6 +608,7 @@ impl Catcher {
             started: false,
             last_time: 0.0,
             ticks_since_plan: 0,
+            primed: false,
             initial: Pose::default(),
             posture: Vector7::zeros(),
             desired: Pose::default(),
@@ -780,6 +793,9 @@ impl Catcher {
             self.enter_post_catch(s);
         }
         self.acceleration = [0.0; 6];
+        if self.phase == Phase::Idle {
+            self.prime(s);
+        }
         match self.phase {
             Phase::Idle | Phase::Fault => {}
             Phase::PreCatch => self.pre_catch(s, dt),

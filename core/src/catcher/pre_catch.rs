@@ -85,6 +85,44 @@ impl Catcher {
             UnitQuaternion::from_scaled_axis(ang * dt) * self.desired.orientation;
     }
 
+    /// An Idle tick with [`super::CatcherConfig::expected_release`] set: the plan for an object
+    /// let go there, from the pose PreCatch will start at (the measured position, the held
+    /// orientation) and at rest, with the arm's bounds as the first plan will take them, and
+    /// its impact forecast (reported in Idle as the announced drop's). Idle stops priming once
+    /// a plan is solved with its own forecast's bounds, or when the release point is no flight
+    /// (at or below the floor).
+    pub(super) fn prime(&mut self, s: &RobotState) {
+        let Some(release) = self.config.expected_release else {
+            return;
+        };
+        if self.primed || self.config.method == Method::FpIc || self.last_object.is_some() {
+            return;
+        }
+        let Ok(ball) = crate::predict::Ballistic::free_fall(Vector3::from(release)) else {
+            self.primed = true;
+            return;
+        };
+        let pose = crate::types::Pose::new(s.ee_pose.position, self.initial.orientation);
+        let rest = Twist::default();
+        // The bounds take the impact's joint-velocity jump from the last prime's forecast, as a
+        // plan in flight does from the last plan's.
+        let consistent = self.impact.is_some();
+        let plan = *match self.arm_bounds() {
+            Some(mut h) => self.planner.prime_with(&pose, &rest, &ball, &mut h),
+            None => self.planner.prime_with(&pose, &rest, &ball, &mut ()),
+        };
+        // The forecast of the announced drop (its epoch, the release, is at time 0).
+        self.impact = plan.catching_point.and_then(|c| {
+            let object = ball.state_at(c.time).position;
+            self.forecast(s, &(c.object_velocity - c.velocity), &(object - c.position))
+        });
+        self.primed = match plan.status {
+            PlanStatus::Planned => consistent || self.impact.is_none(),
+            PlanStatus::Degraded => false,
+            _ => true,
+        };
+    }
+
     /// Sets the planner's bounds of the axes other than z from the joint limits at the measured
     /// configuration ([`reserved_bounds`]) and returns the hook that bounds z from what their
     /// plans leave; `None` at a singular configuration, which keeps the last bounds.
