@@ -882,6 +882,10 @@ impl<const N: usize> AxisState<N> {
             &mut kap[..t],
             &mut ws.chain[..t],
         );
+        if !consistent {
+            // Nothing to roll out: the caller repairs the active set and solves again.
+            return false;
+        }
         let (mut p, mut vprev) = (data.position, data.velocity);
         let mut scale = 0.0_f64;
         for k in 0..t {
@@ -893,7 +897,7 @@ impl<const N: usize> AxisState<N> {
         }
         self.polish_scale = scale;
         self.polish_end = p;
-        consistent
+        true
     }
 
     /// Checks the polished velocities in `kappa`: recovers the multipliers (into `scratch`)
