@@ -104,7 +104,8 @@ fn contact_of(scenario: &Scenario) -> ContactParams {
 }
 
 /// The `softcatch run` configuration (TOML) for the scene of `scenario`: the controller told
-/// about its ball and plate as `softcatch sim` tells it, and a wrench age limit of 20 ms (the
+/// about its ball and plate as `softcatch sim` tells it, where the scene will let the ball go
+/// (so the catch is planned while the ball is held), and a wrench age limit of 20 ms (the
 /// scene's box is a Python thread beside the simulator on a loaded machine).
 /// Errors when the scenario is out of range.
 pub fn run_config(scenario: &Scenario) -> Result<String, String> {
@@ -120,12 +121,14 @@ pub fn run_config(scenario: &Scenario) -> Result<String, String> {
     Ok(format!(
         "# softcatch run on the franka-sim catch scene: the {preset} ball, as `softcatch sim` \
          tells the controller.\n\
-         [catcher]\nwrench_max_age = 0.02\nobject_mass = {mass:?}\nrestitution = {e:?}\n\n\
+         [catcher]\nwrench_max_age = 0.02\nobject_mass = {mass:?}\nrestitution = {e:?}\n\
+         expected_release = {release}\n\n\
          [planner]\nobject_radius = {radius:?}\n\n\
          [contact]\nplate_mass = {plate_mass:?}\nplate_com = {plate_com}\n\n\
          [level]\nsensor_offset = {sensor}\n\n\
          [impact]\ncontact_stiffness = {k:?}\ncontact_exponent = {n:?}\n",
         preset = scenario.ball.name(),
+        release = v(&plant.ball0.position),
         mass = told.object.object_mass,
         e = told.object.restitution,
         radius = told.planner.object_radius,
@@ -437,6 +440,8 @@ mod tests {
         let c = crate::config::parse(&toml, "generated", Default::default()).unwrap();
         assert_eq!(c.object.object_mass, s.ball_mass);
         assert_eq!(c.impact_contact.unwrap().stiffness, s.contact_stiffness);
+        let ball0 = s.plant_config().unwrap().ball0.position;
+        assert_eq!(c.expected_release, Some(ball0.into()));
         let bad = Scenario { height: -1.0, ..s };
         assert!(scene(&bad).unwrap_err().contains("height"));
     }
