@@ -37,7 +37,7 @@ from pathlib import Path
 
 import pylibfranka as franka
 
-ABI_VERSION = 1
+ABI_VERSION = 2
 c_double, c_uint32, c_int32, c_size_t = ctypes.c_double, ctypes.c_uint32, ctypes.c_int32, ctypes.c_size_t
 #: The FR3 catching pose (softcatch_fixtures::plant::FR3_CATCH_POSE).
 FR3_CATCH_POSE = [1.3487113847662768, 0.9667995453371758, -1.3856843191234565,
@@ -61,7 +61,9 @@ class Config(ctypes.Structure):
                 ("sensor_offset", c_double * 3), ("contact_threshold", c_double),
                 ("wrench_max_age", c_double), ("object_max_age", c_double),
                 ("max_tick_gap", c_double), ("collision_joint_torque", c_double * 7),
-                ("collision_cartesian", c_double * 6)]
+                ("collision_cartesian", c_double * 6),
+                ("has_expected_release", c_uint32), ("reserved", c_uint32),
+                ("expected_release", c_double * 3)]
 
 
 class RobotState(ctypes.Structure):

@@ -27,7 +27,7 @@
 #include <stdint.h>
 
 // Layout version of every struct of this ABI.
-#define SOFTCATCH_ABI_VERSION 1
+#define SOFTCATCH_ABI_VERSION 2
 
 // The tick ran the phase's law.
 #define SOFTCATCH_OK 0
@@ -126,6 +126,14 @@ typedef struct SoftcatchConfig {
   double collision_joint_torque[7];
   // The robot's upper Cartesian collision thresholds (force N, torque Nm).
   double collision_cartesian[6];
+  // 1: `expected_release` is where the object will be let go, known before it is (e.g. a
+  // dropper's fixed point): the velocity-matching methods then plan the catch on the ticks
+  // before any object sample, so the first plan in flight starts warm.
+  uint32_t has_expected_release;
+  // Zero.
+  uint32_t reserved;
+  // The release point, m, in `O` (read when `has_expected_release` is 1).
+  double expected_release[3];
 } SoftcatchConfig;
 
 // libfranka's state and model outputs the tick needs, in libfranka's layouts: `O_T_EE` and

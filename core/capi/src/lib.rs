@@ -33,7 +33,7 @@ use softcatch_core::types::{Matrix6x7, Matrix7, Pose, RobotState, Wrench};
 use softcatch_core::{InputError, Vector7};
 
 /// Layout version of every struct of this ABI.
-pub const SOFTCATCH_ABI_VERSION: u32 = 1;
+pub const SOFTCATCH_ABI_VERSION: u32 = 2;
 
 /// The tick ran the phase's law.
 pub const SOFTCATCH_OK: i32 = 0;
@@ -117,6 +117,14 @@ pub struct SoftcatchConfig {
     pub collision_joint_torque: [f64; 7],
     /// The robot's upper Cartesian collision thresholds (force N, torque Nm).
     pub collision_cartesian: [f64; 6],
+    /// 1: `expected_release` is where the object will be let go, known before it is (e.g. a
+    /// dropper's fixed point): the velocity-matching methods then plan the catch on the ticks
+    /// before any object sample, so the first plan in flight starts warm.
+    pub has_expected_release: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// The release point, m, in `O` (read when `has_expected_release` is 1).
+    pub expected_release: [f64; 3],
 }
 
 /// libfranka's state and model outputs the tick needs, in libfranka's layouts: `O_T_EE` and
@@ -354,6 +362,12 @@ pub fn core_config(c: &SoftcatchConfig) -> Result<CatcherConfig, &'static str> {
         }),
         _ => return Err("has_contact_law: must be 0 or 1"),
     };
+    config.expected_release = match (c.has_expected_release, c.reserved) {
+        (0, 0) => None,
+        (1, 0) => Some(c.expected_release),
+        (_, 0) => return Err("has_expected_release: must be 0 or 1"),
+        _ => return Err("reserved: must be 0"),
+    };
     Ok(config)
 }
 
@@ -391,6 +405,9 @@ pub unsafe extern "C" fn softcatch_config_default(robot: u32, out: *mut Softcatc
         max_tick_gap: d.max_tick_gap,
         collision_joint_torque: d.collision.joint_torque,
         collision_cartesian: d.collision.cartesian,
+        has_expected_release: u32::from(d.expected_release.is_some()),
+        reserved: 0,
+        expected_release: d.expected_release.unwrap_or([0.0; 3]),
     };
     // SAFETY: checked non-null; the caller gives a writable struct.
     unsafe { out.write(c) };

@@ -206,6 +206,20 @@ int main(int argc, char **argv) {
           "negative mass: \"%s\"", error);
     printf("negative object mass: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
     k = config;
+    k.has_expected_release = 1;
+    k.expected_release[0] = 0.45;
+    k.expected_release[1] = NAN;
+    k.expected_release[2] = 0.8;
+    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
+              SOFTCATCH_ERR_CONFIG && strstr(error, "expected_release") != NULL,
+          "NaN release point: \"%s\"", error);
+    printf("NaN release point: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
+    k = config;
+    k.reserved = 1;
+    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
+              SOFTCATCH_ERR_CONFIG && strstr(error, "reserved") != NULL,
+          "reserved not zero: \"%s\"", error);
+    k = config;
     k.method = 9;
     CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
               SOFTCATCH_ERR_CONFIG && strstr(error, "method") != NULL,
