@@ -72,7 +72,7 @@ use crate::error::{InputError, all_finite, positive};
 use crate::impact::ImpactParams;
 use crate::learn::{HumanVariableStiffness, Kmp};
 use crate::limits::CollisionThresholds;
-use crate::plan::{CatchingPoint, PlanError, PlanStatus, Planner, PlannerConfig};
+use crate::plan::{CatchingPoint, Plan, PlanError, PlanStatus, Planner, PlannerConfig};
 use crate::predict::Ballistic;
 use crate::shock::{ContactLaw, ContactResponse, JointElasticity};
 use crate::types::{Pose, RobotState, Twist, Vector7, Wrench};
@@ -545,6 +545,8 @@ pub struct Catcher {
     started: bool,
     last_time: f64,
     ticks_since_plan: u32,
+    /// Plans solved since construction, priming included.
+    plans: u32,
     /// The plan for [`CatcherConfig::expected_release`] is solved (or cannot be).
     primed: bool,
     initial: Pose,
@@ -608,6 +610,7 @@ impl Catcher {
             started: false,
             last_time: 0.0,
             ticks_since_plan: 0,
+            plans: 0,
             primed: false,
             initial: Pose::default(),
             posture: Vector7::zeros(),
@@ -648,6 +651,17 @@ impl Catcher {
     /// The current phase.
     pub fn phase(&self) -> Phase {
         self.phase
+    }
+
+    /// The planner's last plan, with each axis's solver report (iterations, polish rounds).
+    pub fn last_plan(&self) -> &Plan {
+        self.planner.last_plan()
+    }
+
+    /// Plans solved since construction, priming included: a tick that changed it planned,
+    /// and [`Catcher::last_plan`] is that plan.
+    pub fn plans(&self) -> u32 {
+        self.plans
     }
 
     /// One control tick. Never panics, never allocates.

@@ -43,6 +43,7 @@ impl Catcher {
                         .plan_with(s.time, &pose, &commanded, &ball, o.time, &mut h),
                     None => self.planner.plan(s.time, &pose, &commanded, &ball, o.time),
                 };
+                self.plans = self.plans.wrapping_add(1);
                 let next = match plan.status {
                     PlanStatus::Planned | PlanStatus::Degraded => plan.velocity,
                     // Nothing left to plan (the object is gone, or an input is bad): brake to
@@ -111,6 +112,7 @@ impl Catcher {
             Some(mut h) => self.planner.prime_with(&pose, &rest, &ball, &mut h),
             None => self.planner.prime_with(&pose, &rest, &ball, &mut ()),
         };
+        self.plans = self.plans.wrapping_add(1);
         // The forecast of the announced drop (its epoch, the release, is at time 0).
         self.impact = plan.catching_point.and_then(|c| {
             let object = ball.state_at(c.time).position;
