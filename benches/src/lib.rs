@@ -6,6 +6,8 @@
 #![deny(missing_docs)]
 
 pub mod clarabel_ref;
+pub mod instructions;
+pub mod replay;
 pub mod sequences;
 
 /// Order statistics of a set of measurements (any unit; the harnesses use µs).

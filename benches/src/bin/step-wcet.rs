@@ -29,65 +29,20 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 use softcatch_benches::Summary;
-use softcatch_core::catcher::{
-    Catcher, CatcherConfig, Method, ObjectObservation, Phase, TickInput, TickOutput,
+use softcatch_benches::instructions::{count_calls, valgrind_available};
+use softcatch_benches::replay::{
+    METHODS, PHASES, Setup, closed_loop, encode, method_named, phase_index, record, replay,
 };
-use softcatch_core::contact::ContactConfig;
-use softcatch_core::learn::{HumanVariableStiffness, Kmp};
-use softcatch_core::predict::{Ballistic, GRAVITY};
-use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
+use softcatch_core::catcher::{Catcher, CatcherConfig};
+use softcatch_fixtures::{PlantConfig, RunStatus};
+use softcatch_replay::Recording;
 
 /// Timed calls per method, at least.
 const MIN_TICKS: usize = 100_000;
-/// Simulated length of one catch, ticks of 1 ms: flight (≈ 0.24 s), impact and a hold.
-const RUN_TICKS: usize = 1500;
 /// The FCI callback budget, µs.
 const BUDGET_US: f64 = 300.0;
 /// A call this slow was most likely preempted (the planner's solves stay well below), µs.
 const SLOW_US: f64 = 1000.0;
-
-const METHODS: [(Method, &str); 3] = [
-    (Method::FpIc, "fp-ic"),
-    (Method::VmIc, "vm-ic"),
-    (Method::VmVic, "vm-vic"),
-];
-
-const PHASES: [(Phase, &str); 5] = [
-    (Phase::Idle, "idle"),
-    (Phase::PreCatch, "precatch"),
-    (Phase::PostCatch, "postcatch"),
-    (Phase::Hold, "hold"),
-    (Phase::Fault, "fault"),
-];
-
-fn model() -> (Kmp, HumanVariableStiffness) {
-    softcatch_host::sim::load_model(None).expect("the shipped post-catch model loads")
-}
-
-/// The fixture's plate as the contact detector's configuration.
-fn contact_for(plant: &PlantConfig) -> ContactConfig {
-    plant.tool.contact_config()
-}
-
-/// The tick input from an observation; the ball's true state as object information while the
-/// catcher is in flight (a perfect tracker, as in `tests/tests/catcher_closed_loop.rs`).
-fn input(obs: &Observation, in_flight: bool) -> TickInput {
-    let mut i = TickInput {
-        robot: obs.robot,
-        wrench: obs.wrench,
-        wrench_time: obs.robot.time,
-        ..TickInput::default()
-    };
-    if in_flight {
-        i.object = Ballistic::new(obs.truth.ball.position, obs.truth.ball.velocity, GRAVITY)
-            .ok()
-            .map(|ballistic| ObjectObservation {
-                ballistic,
-                time: obs.robot.time,
-            });
-    }
-    i
-}
 
 /// The plant for repetition `rep`: sensor seed `rep`, ball start moved by up to ±1 cm in x and y.
 fn plant_config(rep: usize) -> PlantConfig {
@@ -129,76 +84,79 @@ impl PhaseTimes {
     }
 }
 
-/// Ticks the arm waits at rest before the release with `--prime`: 50 ms.
-const PRIME_TICKS: usize = 50;
-
 /// One catch; pushes the µs of each `step` into `us[phase at the start of the tick]` if timed.
 /// Returns the final plant status.
-fn run(
-    method: Method,
-    planner_dt: Option<f64>,
-    prime: bool,
-    rep: usize,
-    us: &mut [PhaseTimes; 5],
-    timed: bool,
-) -> RunStatus {
-    let plant_config = plant_config(rep);
-    let mut plant = Plant::new(plant_config).expect("valid plant configuration");
-    let mut config = CatcherConfig {
-        method,
-        contact: contact_for(&plant_config),
-        ..CatcherConfig::default()
-    };
-    if let Some(dt) = planner_dt {
-        config.planner.dt = dt;
-    }
-    if prime {
-        // The dropper's announced point: the nominal release, not this repetition's.
-        config.expected_release = Some(PlantConfig::default().ball0.position.into());
-    }
-    let model = (method != Method::FpIc).then(model);
-    let mut catcher = Box::new(Catcher::new(config, model).expect("valid catcher configuration"));
-    let mut out = TickOutput::default();
-    let mut obs = *plant.observation();
-    let time = |k: usize, phase: Phase, us: &mut [PhaseTimes; 5], dt: std::time::Duration| {
+fn run(setup: &Setup, rep: usize, us: &mut [PhaseTimes; 5], timed: bool) -> RunStatus {
+    closed_loop(setup, plant_config(rep), |k, catcher, tick, out| {
+        let phase = catcher.phase();
+        let t0 = Instant::now();
+        catcher.step(tick, out);
+        let dt = t0.elapsed();
         if timed {
-            let k_phase = PHASES
-                .iter()
-                .position(|(p, _)| *p == phase)
-                .expect("every phase is listed");
-            us[k_phase].push(k, dt.as_secs_f64() * 1e6);
+            us[phase_index(phase)].push(k, dt.as_secs_f64() * 1e6);
         }
-    };
-    // With `prime`, the arm first waits at rest (the clock running, no object information)
-    // and the catch's clock is shifted by the wait.
-    let wait_ticks = if prime { PRIME_TICKS } else { 0 };
-    let wait = wait_ticks as f64 * 1e-3;
-    for k in 0..wait_ticks {
-        let mut tick_input = input(&obs, false);
-        tick_input.robot.time = k as f64 * 1e-3;
-        tick_input.wrench_time = tick_input.robot.time;
-        let phase = catcher.phase();
-        let t0 = Instant::now();
-        catcher.step(&tick_input, &mut out);
-        time(k, phase, us, t0.elapsed());
+    })
+}
+
+/// `--count-child`: replays the nominal catch of `setup` through `counted_step` and prints one
+/// line per tick, `index<TAB>phase index<TAB>what it did`. Run under callgrind by [`counts`].
+fn count_child(setup: &Setup) {
+    let bytes = encode(&[record(setup)]);
+    let recording = Recording::parse(&bytes).expect("a recording just written parses");
+    let model = recording.model().expect("the recorded model builds");
+    let catch = recording.catches().next().expect("one catch");
+    let traces = replay(catch, model).expect("the recorded ticks decode");
+    for (k, t) in traces.iter().enumerate() {
+        println!("{k}\t{}\t{}", phase_index(t.phase_before), t.describe());
     }
-    for tick in 0..RUN_TICKS {
-        let phase = catcher.phase();
-        let mut tick_input = input(&obs, matches!(phase, Phase::Idle | Phase::PreCatch));
-        tick_input.robot.time += wait;
-        tick_input.wrench_time += wait;
-        if let Some(o) = &mut tick_input.object {
-            o.time += wait;
-        }
-        let t0 = Instant::now();
-        catcher.step(&tick_input, &mut out);
-        time(wait_ticks + tick, phase, us, t0.elapsed());
-        obs = *plant.step(Some(&out.torque));
-        if obs.status != RunStatus::Running {
-            break;
-        }
+}
+
+/// Per phase of one nominal catch: each tick's instructions, with its index and description.
+type PhaseCounts = [Vec<(u64, usize, String)>; 5];
+
+/// The nominal catch of `setup` replayed under callgrind: per phase, each tick's instructions.
+fn counts(setup: &Setup, name: &str) -> Result<PhaseCounts, String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let mut args = vec!["--count-child".to_owned(), name.to_owned()];
+    if let Some(dt) = setup.planner_dt {
+        args.extend(["--planner-dt".to_owned(), dt.to_string()]);
     }
-    obs.status
+    if setup.prime {
+        args.push("--prime".to_owned());
+    }
+    let dir = std::env::temp_dir().join(format!("step-wcet-{}-{name}", std::process::id()));
+    let (stdout, calls) = count_calls(&exe, &args, &dir)?;
+    let lines: Vec<&str> = stdout.lines().collect();
+    if lines.len() != calls.len() {
+        return Err(format!(
+            "{} ticks replayed but {} calls counted",
+            lines.len(),
+            calls.len()
+        ));
+    }
+    let mut out: PhaseCounts = Default::default();
+    for (line, n) in lines.iter().zip(calls) {
+        let mut f = line.splitn(3, '\t');
+        let (Some(k), Some(p), Some(what)) = (f.next(), f.next(), f.next()) else {
+            return Err(format!("bad replay line `{line}`"));
+        };
+        let (k, p): (usize, usize) = (
+            k.parse().map_err(|_| format!("bad tick in `{line}`"))?,
+            p.parse().map_err(|_| format!("bad phase in `{line}`"))?,
+        );
+        out.get_mut(p)
+            .ok_or_else(|| format!("bad phase in `{line}`"))?
+            .push((n, k, what.to_owned()));
+    }
+    Ok(out)
+}
+
+/// The median (nearest rank) and the worst of one phase's instruction counts.
+fn instruction_summary(ticks: &[(u64, usize, String)]) -> Option<(u64, &(u64, usize, String))> {
+    let mut sorted: Vec<u64> = ticks.iter().map(|t| t.0).collect();
+    sorted.sort_unstable();
+    let median = *sorted.get(sorted.len().div_ceil(2).checked_sub(1)?)?;
+    Some((median, ticks.iter().max_by_key(|t| t.0)?))
 }
 
 fn main() {
@@ -216,6 +174,23 @@ fn main() {
     };
     let planner_dt_used = planner_dt.unwrap_or(CatcherConfig::default().planner.dt);
     let prime = args.iter().any(|a| a == "--prime");
+    if let Some(i) = args.iter().position(|a| a == "--count-child") {
+        let Some(method) = args.get(i + 1).and_then(|m| method_named(m)) else {
+            eprintln!("step-wcet: --count-child needs a method (fp-ic, vm-ic, vm-vic)");
+            std::process::exit(2);
+        };
+        count_child(&Setup {
+            method,
+            planner_dt,
+            prime,
+        });
+        return;
+    }
+    let instructions = args.iter().any(|a| a == "--instructions");
+    if instructions && !valgrind_available() {
+        eprintln!("step-wcet: --instructions needs valgrind (apt install valgrind)");
+        std::process::exit(2);
+    }
     let catcher_bytes = size_of::<Catcher>();
     let mut report = serde_json::Map::new();
     if !json {
@@ -245,38 +220,71 @@ fn main() {
             "worst tick µs",
             "tick"
         );
+        if instructions {
+            println!(
+                "instructions: one nominal catch per method replayed under callgrind (Ir of \
+                 Catcher::step, exact); worst tick by instructions named below each method"
+            );
+        }
     }
     for (method, name) in METHODS {
         let mut us: [PhaseTimes; 5] = Default::default();
-        run(method, planner_dt, prime, usize::MAX / 2, &mut us, false);
+        let setup = Setup {
+            method,
+            planner_dt,
+            prime,
+        };
+        let counted = if instructions {
+            match counts(&setup, name) {
+                Ok(c) => Some(c),
+                Err(e) => {
+                    eprintln!("step-wcet: {name}: instruction counts: {e}");
+                    std::process::exit(1);
+                }
+            }
+        } else {
+            None
+        };
+        run(&setup, usize::MAX / 2, &mut us, false);
         let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
         let mut rep = 0;
         while us.iter().map(|p| p.all.len()).sum::<usize>() < MIN_TICKS {
-            let status = run(method, planner_dt, prime, rep, &mut us, true);
+            let status = run(&setup, rep, &mut us, true);
             *outcomes.entry(format!("{status:?}")).or_default() += 1;
             rep += 1;
         }
         let mut phases = serde_json::Map::new();
-        for ((_, phase), samples) in PHASES.iter().zip(&us) {
+        let mut causes = Vec::new();
+        for (p, ((_, phase), samples)) in PHASES.iter().zip(&us).enumerate() {
             let Some(s) = Summary::of(&samples.all) else {
                 continue;
             };
+            let counted = counted.as_ref().and_then(|c| instruction_summary(&c[p]));
             let (worst_index, worst_tick) = samples
                 .worst_tick_median(rep)
                 .map_or((None, f64::NAN), |(k, us)| (Some(k), us));
+            if let Some((median, (max, k, what))) = counted {
+                causes.push(format!(
+                    "{name:<7} {phase:<10} instructions median {median:>9}, max {max:>9} @{k}: {what}"
+                ));
+            }
             if json {
-                phases.insert(
-                    (*phase).to_owned(),
-                    serde_json::json!({
-                        "median_us": s.median,
-                        "p99_us": s.p99,
-                        "p999_us": s.p999,
-                        "max_us": s.max,
-                        "worst_tick_median_us": worst_tick,
-                        "worst_tick_index": worst_index,
-                        "ticks": s.count,
-                    }),
-                );
+                let mut entry = serde_json::json!({
+                    "median_us": s.median,
+                    "p99_us": s.p99,
+                    "p999_us": s.p999,
+                    "max_us": s.max,
+                    "worst_tick_median_us": worst_tick,
+                    "worst_tick_index": worst_index,
+                    "ticks": s.count,
+                });
+                if let Some((median, (max, k, what))) = counted {
+                    entry["median_instructions"] = median.into();
+                    entry["max_instructions"] = (*max).into();
+                    entry["max_instructions_tick"] = (*k).into();
+                    entry["max_instructions_cause"] = what.clone().into();
+                }
+                phases.insert((*phase).to_owned(), entry);
             } else {
                 let slow = samples.all.iter().filter(|&&t| t > SLOW_US).count();
                 println!(
@@ -296,6 +304,9 @@ fn main() {
             report.insert(name.to_owned(), serde_json::Value::Object(phases));
         } else {
             println!("{name:<7} {rep} catches, plant outcomes {outcomes:?}");
+            for c in &causes {
+                println!("  {c}");
+            }
         }
     }
     if json {
