@@ -3,7 +3,7 @@
 //! polish's working arrays), and each keeps only what carries to its next solve
 //! (`qp::AxisState`: the velocities, one shadow s = z + y/ρ per row, the active rows).
 //! Measured: `Planner<512>` 159.6 KiB (235.6 with z and y stored apart, 400.6 with a
-//! workspace per axis), `Catcher` 213.1 KiB with its `Planner<512>` (a 1 ms planner's horizon
+//! workspace per axis), `Catcher` 213.3 KiB with its `Planner<512>` (a 1 ms planner's horizon
 //! for a 0.45 m drop).
 
 use softcatch_core::catcher::Catcher;

@@ -12,10 +12,11 @@
 //!    instructions (Thumb-2, each counted once), not cycles: QEMU models no pipeline or memory
 //!    timing.
 //! 4. Replays the same recording on the host and compares every tick's phase, status and
-//!    torque with the firmware's: identical code on identical inputs, in IEEE-754 double
-//!    precision on both (the core's `libm` on both, the FPU's square root correctly rounded
-//!    on both), so they must agree to round-off; the check allows |Δτ| ≤ 1e-9 Nm per joint and
-//!    reports the largest difference seen.
+//!    torque with the firmware's: the same code on the same inputs in IEEE-754 double
+//!    precision, with the same `libm` for the transcendental functions (nalgebra's
+//!    `libm-force`, set for the workspace), so they should agree to the bit, and do; the check
+//!    allows round-off, |Δτ| ≤ 1e-9 Nm per joint, and reports the largest difference and the
+//!    bit-identical ticks.
 //!
 //! Prints per method and phase the ticks and the median and worst instructions per step, with
 //! the worst tick's index and what it did (its plan, polish rounds and iterations, from the
