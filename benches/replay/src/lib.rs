@@ -1,15 +1,18 @@
 //! Replay recordings: whole catches' tick inputs, recorded on the fixture, with each catch's
 //! configuration and the post-catch model, as little-endian `f64` words. The host writes them
-//! ([`Writer`], feature `std`); a target reads them without allocation ([`Recording`]), so the
+//! ([`write`], feature `std`); a target reads them without allocation ([`Recording`]), so the
 //! same catch runs tick by tick on the host and on a microcontroller and their outputs can be
 //! compared.
 //!
-//! Layout, in words after the 8-byte [`MAGIC`]: the number of catches; the model (a flag, then
-//! [`ModelParts`] in the model file's own order); then per catch its method, its contact
-//! configuration (plate mass, plate centre of mass, threshold, gravity), its planner step
-//! (0: the default), its announced release point (a flag and the point), its number of ticks and [`TICK_WORDS`] words per tick. Integers are stored
-//! as `f64`, exact below 2⁵³. Everything else of the configuration is the core's default on
-//! both sides.
+//! Layout, in words after the 8-byte [`MAGIC`]: the number of catches; a model flag and, if
+//! set, the model in the model file's own order (the KMP's kernel width, speed limit, table
+//! length n, then its n inputs, n weight offsets of 6, n gains and n covariances of 36, rows
+//! first; the HVS's displacement and stiffness maxima, component count m, then per component
+//! its weight, mean (7) and covariance (49, rows first)); then per catch its method, its
+//! contact configuration (plate mass, plate centre of mass, threshold, gravity), its planner
+//! step (0: the default), its announced release point (a flag and the point), its number of
+//! ticks and [`TICK_WORDS`] words per tick. Integers are stored as `f64`, exact below 2⁵³.
+//! Everything else of the configuration is the core's default on both sides.
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -451,7 +454,7 @@ pub struct Catch<'a> {
     pub ticks: &'a [TickInput],
 }
 
-/// The model's words, in the model file's order; `None` for a recording without a model.
+/// A recording of `catches`, with `model` (the model file) if given.
 #[cfg(feature = "std")]
 pub fn write(
     model: Option<&softcatch_model::ModelFile>,

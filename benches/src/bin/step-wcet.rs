@@ -23,6 +23,14 @@
 //! `--prime`: the arm waits 50 ms at rest before each release with the nominal release point
 //! announced (`CatcherConfig::expected_release`), so the catcher plans the catch in Idle; those
 //! Idle ticks are timed too (the JSON says `primed`).
+//!
+//! `--instructions` adds exact figures beside the wall clock: the nominal catch of each method
+//! (`PlantConfig::default()`, the catch `mcu-replay` runs on the emulated Cortex-M7) is replayed
+//! under Valgrind's callgrind (`softcatch_benches::instructions`), and each phase gets the
+//! median and the worst instruction count of `step`, with the worst tick's index and what it
+//! did (its plan, polish rounds and ADMM iterations); in the JSON `median_instructions`,
+//! `max_instructions`, `max_instructions_tick` and `max_instructions_cause`. Identical from run
+//! to run for the same binary.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
