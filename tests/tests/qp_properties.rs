@@ -686,3 +686,64 @@ fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
 }
+
+/// A lateral axis whose start must ramp at the rate bound, warm from a plan whose ramp went the
+/// other way (a tracker's estimate flipping between ticks): the polish pins the new ramp in a
+/// few rounds, where one stage per round ran out of rounds (9) and left it to ADMM (25
+/// iterations), and lands on the fresh solve's solution.
+#[test]
+fn a_rate_ramp_at_the_start_is_pinned_in_a_few_polish_rounds() {
+    let dt = 1e-3;
+    let config = AxisConfig {
+        weights: Weights::PAPER_XY,
+        limits: AxisLimits {
+            position_min: -0.5,
+            position_max: 0.5,
+            velocity_max: 1.0,
+            acceleration_max: 6.0,
+        },
+        dt,
+    };
+    let t = 390;
+    let line = |x0: f64, v: f64| -> (Vec<f64>, Vec<f64>) {
+        let vo = vec![v; t];
+        let po = (0..t).map(|k| x0 + v * (k + 1) as f64 * dt).collect();
+        (vo, po)
+    };
+    // The object 2 cm aside moving away at 0.1 m/s: the plate ramps up at 6 m/s² for about
+    // 20 ms to follow it.
+    let (vo, po) = line(0.02, 0.1);
+    let first = AxisData {
+        position: 0.0,
+        velocity: 0.0,
+        object_velocity: &vo,
+        object_position: &po,
+    };
+    let mut s = solver(config);
+    let info = *s.solve(&first);
+    assert!(info.status.is_solved(), "{info:?}");
+    let ramp = s.solution().iter().take_while(|&&v| v > 0.0).count();
+    assert!(ramp >= 10, "the plan ramps for {ramp} steps");
+    check_kkt("ramp, cold", &config, &first, &s);
+
+    // Next tick the estimate has the object moving the other way: the start ramp flips.
+    let (vo1, po1) = line(0.02, -0.1);
+    let next = AxisData {
+        position: dt * s.solution()[0],
+        velocity: s.solution()[0],
+        object_velocity: &vo1,
+        object_position: &po1,
+    };
+    s.shift(1);
+    let info = *s.solve(&next);
+    assert!(info.status.is_solved(), "{info:?}");
+    check_kkt("ramp flipped, warm", &config, &next, &s);
+    let mut fresh = solver(config);
+    assert!(fresh.solve(&next).status.is_solved());
+    let dv = max_abs_diff(s.solution(), fresh.solution());
+    assert!(dv <= 1e-6, "warm and fresh differ by {dv:e} m/s");
+    assert!(
+        info.polish_attempts <= 4 && info.iterations == 0,
+        "the flipped ramp: {info:?}"
+    );
+}

@@ -7,6 +7,9 @@ use super::settings::{AdaptiveRho, Polish, Settings, SetupError};
 
 /// Number of row classes (rate, velocity, position).
 const CLASSES: usize = 3;
+/// Stages at the start of the horizon whose free laws the polish check keeps to extend a
+/// rate ramp in one round.
+const RAMP_WINDOW: usize = 12;
 
 /// Residuals and the norms OSQP scales its tolerances with.
 #[derive(Debug, Clone, Copy, Default)]
@@ -35,6 +38,8 @@ pub struct Workspace<const N: usize> {
     modes: [u8; N],
     /// Stages whose velocity a double pin further on fixes (set by the polishing solve).
     chain: [bool; N],
+    /// The polishing solve's laws (kp, kappa) of the first stages, kept for the ramp check.
+    prefix_law: [[f64; 2]; RAMP_WINDOW],
 }
 
 impl<const N: usize> Workspace<N> {
@@ -46,6 +51,7 @@ impl<const N: usize> Workspace<N> {
             scratch: [[0.0; N]; CLASSES],
             modes: [0; N],
             chain: [false; N],
+            prefix_law: [[0.0; 2]; RAMP_WINDOW],
         }
     }
 }
@@ -903,7 +909,9 @@ impl<const N: usize> AxisState<N> {
     /// Checks the polished velocities in `kappa`: recovers the multipliers (into `scratch`)
     /// by a backward sweep of the stationarity conditions (with a short forward solve along
     /// each chain of a [`Stage::Double`]), and corrects `modes` where an active row's
-    /// multiplier has the wrong sign or an inactive row is violated.
+    /// multiplier has the wrong sign or an inactive row is violated. A rate violation on the
+    /// first free stage after kept pins starts a ramp, extended at once where the laws predict
+    /// it goes on ([`AxisState::extend_ramp`]).
     fn polish_check(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> PolishCheck {
         let t = self.horizon;
         let dt = self.config.dt;
@@ -911,6 +919,10 @@ impl<const N: usize> AxisState<N> {
         let c_p = w.beta - w.gamma;
 
         let eps_prim = self.settings.eps_abs + self.settings.eps_rel * self.polish_scale;
+        // The first stages' laws (kp, κ), before the multipliers overwrite them.
+        for k in 0..t.min(RAMP_WINDOW) {
+            ws.prefix_law[k] = [ws.scratch[0][k], ws.scratch[2][k]];
+        }
 
         // Backward: g_k = ∇f_k + Δt Σ_{j≥k} y_p,j (the stationarity terms other than the rate
         // and velocity multipliers of stages k and k + 1), then the multipliers.
@@ -981,11 +993,18 @@ impl<const N: usize> AxisState<N> {
         let mut changed = false;
         let (mut viol_max, mut dual_max) = (0.0_f64, 0.0_f64);
         let (mut p, mut vprev) = (data.position, data.velocity);
+        let mut ramp_end = 0;
+        // Every stage so far is pinned, and keeps its pin this round.
+        let mut prefix_kept = true;
         for k in 0..t {
             let u = ws.kappa[k];
+            let (p_k, v_prev) = (p, vprev);
             p += dt * u;
             let vals = [u - vprev, u, p];
             vprev = u;
+            if k < ramp_end {
+                continue;
+            }
             let code = ws.modes[k];
             let sides = sides(code);
             // The violated row of this stage to activate, if any: a violated rate row first,
@@ -1010,9 +1029,16 @@ impl<const N: usize> AxisState<N> {
             }
             if code == 0 {
                 // A free stage has no multiplier to check.
+                let kept = prefix_kept;
+                prefix_kept = false;
                 if worst.0 > eps_prim {
                     changed = true;
                     ws.modes[k] = encode_pin(worst.1, worst.2);
+                    // Only where every earlier stage keeps its pin: then this stage's state
+                    // is the next solve's, and so are the laws after it.
+                    if worst.1 == RATE && kept {
+                        ramp_end = self.extend_ramp(ws, k, p_k, v_prev, worst.2, eps_prim);
+                    }
                 }
                 continue;
             }
@@ -1035,7 +1061,9 @@ impl<const N: usize> AxisState<N> {
                 changed = true;
                 keep = add_row(keep, (worst.1, worst.2));
             }
-            ws.modes[k] = encode_rows(keep);
+            let new_code = encode_rows(keep);
+            prefix_kept &= new_code == code;
+            ws.modes[k] = new_code;
         }
         if changed {
             PolishCheck::Changed
@@ -1045,6 +1073,45 @@ impl<const N: usize> AxisState<N> {
                 dual: dual_max,
             }
         }
+    }
+
+    /// A free stage `k` runs over its rate bound (the side `upper`): the ramp the pin starts
+    /// goes on as long as the free law of the next stage, on the ramp's state, would run over
+    /// too. Pins those stages at once (one round instead of one per stage) and returns the
+    /// stage after the ramp. The laws are the polishing solve's, kept for the first
+    /// [`RAMP_WINDOW`] stages; the next round checks the prediction like any other guess.
+    fn extend_ramp(
+        &self,
+        ws: &mut Workspace<N>,
+        k: usize,
+        p_k: f64,
+        v_prev: f64,
+        upper: bool,
+        eps: f64,
+    ) -> usize {
+        let dt = self.config.dt;
+        let rate = if upper { self.hi[RATE] } else { self.lo[RATE] };
+        let mut v = v_prev + rate;
+        let mut p = p_k + dt * v;
+        let mut j = k + 1;
+        let end = self.horizon.min(RAMP_WINDOW);
+        while j < end && ws.modes[j] == 0 && !ws.chain[j] {
+            let next = v + rate;
+            if next > self.hi[VELOCITY] || next < self.lo[VELOCITY] {
+                break;
+            }
+            let [kp, kappa] = ws.prefix_law[j];
+            let jump = kp * p + kappa - v;
+            let over = if upper { jump - rate } else { rate - jump };
+            if over <= eps {
+                break;
+            }
+            ws.modes[j] = encode_pin(RATE, upper);
+            v = next;
+            p += dt * v;
+            j += 1;
+        }
+        j
     }
 
     /// Installs the polished solution: x = velocities, y = multipliers (wrong-signed ones
