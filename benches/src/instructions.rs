@@ -9,12 +9,42 @@
 //! instructions of the frame around it. The final dump, written at exit, has no call.
 
 use std::path::{Path, PathBuf};
+
+use crate::Summary;
 use std::process::Command;
 
 /// The patterns callgrind matches demangled names with: the frame it collects in, the call
 /// it counts.
 const COLLECTED: &str = "*replay::collected_step";
 const COUNTED: &str = "*replay::counted_step";
+
+/// One phase's instruction counts: the median (nearest rank, as [`Summary`]) and the worst,
+/// with the worst tick's index (the last of equal worsts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Counts {
+    /// Median instructions per call.
+    pub median: u64,
+    /// Most instructions of one call.
+    pub max: u64,
+    /// The tick of that call.
+    pub max_tick: usize,
+}
+
+impl Counts {
+    /// The counts of `(instructions, tick)` pairs; `None` if there are none.
+    pub fn of(ticks: impl IntoIterator<Item = (u64, usize)>) -> Option<Self> {
+        let ticks: Vec<(u64, usize)> = ticks.into_iter().collect();
+        // Counts stay far below 2⁵³: exact as f64.
+        let as_f64: Vec<f64> = ticks.iter().map(|&(n, _)| n as f64).collect();
+        let median = Summary::of(&as_f64)?.median as u64;
+        let &(max, max_tick) = ticks.iter().max_by_key(|&&(n, k)| (n, k))?;
+        Some(Self {
+            median,
+            max,
+            max_tick,
+        })
+    }
+}
 
 /// `true` if `valgrind` runs here.
 pub fn valgrind_available() -> bool {
@@ -107,7 +137,14 @@ fn call_cost(profile: &str) -> Result<Option<u64>, String> {
 
 #[cfg(test)]
 mod tests {
-    use super::call_cost;
+    use super::{Counts, call_cost};
+
+    #[test]
+    fn counts_give_the_nearest_rank_median_and_the_last_worst_tick() {
+        let c = Counts::of([(5, 0), (9, 1), (1, 2), (9, 3)]).unwrap();
+        assert_eq!((c.median, c.max, c.max_tick), (5, 9, 3));
+        assert_eq!(Counts::of([]), None);
+    }
 
     #[test]
     fn reads_the_one_call_record() {

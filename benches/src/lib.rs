@@ -10,6 +10,9 @@ pub mod instructions;
 pub mod replay;
 pub mod sequences;
 
+/// The planner's axes in its order, as the harnesses print them.
+pub const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
+
 /// Order statistics of a set of measurements (any unit; the harnesses use µs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {

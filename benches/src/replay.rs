@@ -248,7 +248,6 @@ impl TickTrace {
             return format!("{phase}, no plan");
         };
         let p = &self.last_plan;
-        let names = ["x", "y", "z", "rx", "ry", "rz"];
         let (axis, info) = p
             .axes
             .iter()
@@ -259,7 +258,12 @@ impl TickTrace {
         format!(
             "{phase}, plan #{n} ({:?}, horizon {}): {} polish rounds in all; most work on {} \
              ({} polish rounds, {} ADMM iterations)",
-            p.status, p.horizon, rounds, names[axis], info.polish_attempts, info.iterations
+            p.status,
+            p.horizon,
+            rounds,
+            crate::AXIS_NAMES[axis],
+            info.polish_attempts,
+            info.iterations
         )
     }
 }

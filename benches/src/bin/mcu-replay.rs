@@ -30,6 +30,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+use softcatch_benches::instructions::Counts;
 use softcatch_benches::replay::{
     PHASES, Setup, TickTrace, encode, method_name, method_named, phase_index, record, replay,
 };
@@ -353,7 +354,7 @@ fn run(args: &Args) -> Result<bool, String> {
         ok &= cmp.mismatches.is_empty();
         let mut phases = serde_json::Map::new();
         for (p, (_, phase)) in PHASES.iter().enumerate() {
-            let mut counts: Vec<(u64, usize)> = ticks
+            let in_phase: Vec<(u64, usize)> = ticks
                 .iter()
                 .enumerate()
                 .filter(|(k, _)| {
@@ -362,18 +363,21 @@ fn run(args: &Args) -> Result<bool, String> {
                 })
                 .map(|(k, t)| (t.instructions, k))
                 .collect();
-            if counts.is_empty() {
+            let count = in_phase.len();
+            let Some(Counts {
+                median,
+                max,
+                max_tick: k,
+            }) = Counts::of(in_phase)
+            else {
                 continue;
-            }
-            counts.sort_unstable();
-            let median = counts[counts.len().div_ceil(2) - 1].0;
-            let (max, k) = *counts.last().expect("not empty");
+            };
             let cause = host[k].describe();
             if args.json {
                 phases.insert(
                     (*phase).to_owned(),
                     serde_json::json!({
-                        "ticks": counts.len(),
+                        "ticks": count,
                         "median_instructions": median,
                         "max_instructions": max,
                         "max_instructions_tick": k,
@@ -383,7 +387,7 @@ fn run(args: &Args) -> Result<bool, String> {
             } else {
                 println!(
                     "{name:<7} {phase:<10} {:>6} {median:>13} {max:>13} {:>6}  {cause}",
-                    counts.len(),
+                    count,
                     format!("@{k}")
                 );
             }

@@ -19,10 +19,9 @@
 
 use std::time::Instant;
 
+use softcatch_benches::AXIS_NAMES;
 use softcatch_benches::sequences::{CAPACITY, EstimateNoise, Scenario, TickRecord, run};
 use softcatch_core::qp::{AxisSolver, Settings};
-
-const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -37,7 +37,7 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 use softcatch_benches::Summary;
-use softcatch_benches::instructions::{count_calls, valgrind_available};
+use softcatch_benches::instructions::{Counts, count_calls, valgrind_available};
 use softcatch_benches::replay::{
     METHODS, PHASES, Setup, closed_loop, encode, method_named, phase_index, record, replay,
 };
@@ -159,14 +159,6 @@ fn counts(setup: &Setup, name: &str) -> Result<PhaseCounts, String> {
     Ok(out)
 }
 
-/// The median (nearest rank) and the worst of one phase's instruction counts.
-fn instruction_summary(ticks: &[(u64, usize, String)]) -> Option<(u64, &(u64, usize, String))> {
-    let mut sorted: Vec<u64> = ticks.iter().map(|t| t.0).collect();
-    sorted.sort_unstable();
-    let median = *sorted.get(sorted.len().div_ceil(2).checked_sub(1)?)?;
-    Some((median, ticks.iter().max_by_key(|t| t.0)?))
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let json = args.iter().any(|a| a == "--json");
@@ -267,13 +259,19 @@ fn main() {
             let Some(s) = Summary::of(&samples.all) else {
                 continue;
             };
-            let counted = counted.as_ref().and_then(|c| instruction_summary(&c[p]));
+            // The phase's counts, and what its worst tick did.
+            let counted = counted.as_ref().and_then(|c| {
+                let n = Counts::of(c[p].iter().map(|t| (t.0, t.1)))?;
+                let what = c[p].iter().find(|t| t.1 == n.max_tick)?.2.as_str();
+                Some((n, what))
+            });
             let (worst_index, worst_tick) = samples
                 .worst_tick_median(rep)
                 .map_or((None, f64::NAN), |(k, us)| (Some(k), us));
-            if let Some((median, (max, k, what))) = counted {
+            if let Some((n, what)) = counted {
                 causes.push(format!(
-                    "{name:<7} {phase:<10} instructions median {median:>9}, max {max:>9} @{k}: {what}"
+                    "{name:<7} {phase:<10} instructions median {:>9}, max {:>9} @{}: {what}",
+                    n.median, n.max, n.max_tick
                 ));
             }
             if json {
@@ -286,11 +284,11 @@ fn main() {
                     "worst_tick_index": worst_index,
                     "ticks": s.count,
                 });
-                if let Some((median, (max, k, what))) = counted {
-                    entry["median_instructions"] = median.into();
-                    entry["max_instructions"] = (*max).into();
-                    entry["max_instructions_tick"] = (*k).into();
-                    entry["max_instructions_cause"] = what.clone().into();
+                if let Some((n, what)) = counted {
+                    entry["median_instructions"] = n.median.into();
+                    entry["max_instructions"] = n.max.into();
+                    entry["max_instructions_tick"] = n.max_tick.into();
+                    entry["max_instructions_cause"] = what.into();
                 }
                 phases.insert((*phase).to_owned(), entry);
             } else {
