@@ -747,3 +747,58 @@ fn a_rate_ramp_at_the_start_is_pinned_in_a_few_polish_rounds() {
         "the flipped ramp: {info:?}"
     );
 }
+
+/// The vertical axis under a tracker's noise (seeded): the plan turns from a short rise into a
+/// ramp down at the rate bound onto the velocity bound, and each tick's estimate moves where
+/// the ramps turn and end. Every warm solve is the fresh solve's solution and meets the KKT
+/// conditions. The polish's work is bounded: where the active set leaves a ramp running back
+/// to a fixed velocity its length is set in closed form, and a ramp run past the velocity
+/// bound ends on it (`docs/decisions.md` has the work before and after).
+#[test]
+fn a_ramp_onto_the_velocity_bound_is_found_by_the_polish_under_noise() {
+    let dt = 1e-3;
+    let config = z_axis(dt);
+    let ball = Ballistic::free_fall(Vector3::new(0.45, 0.0, 0.5 + 0.45 + 0.0475)).unwrap();
+    let mut rng = StdRng::seed_from_u64(0x7a_5e_ed);
+    let mut s = solver(config);
+    let (mut position, mut velocity) = (0.5, 0.0);
+    let (mut rounds, mut iterations, mut at_bound) = (0, 0, 0);
+    let ticks = 40;
+    for tick in 0..ticks {
+        let t = 420 - tick;
+        let (mut vo, mut po) = fall(&ball, tick, t, dt);
+        let (dv, dp) = (
+            rng.random_range(-0.03..0.03),
+            rng.random_range(-0.003..0.003),
+        );
+        vo.iter_mut().for_each(|v| *v += dv);
+        po.iter_mut().for_each(|p| *p += dp);
+        let data = AxisData {
+            position,
+            velocity,
+            object_velocity: &vo,
+            object_position: &po,
+        };
+        if tick > 0 {
+            s.shift(1);
+        }
+        let info = *s.solve(&data);
+        assert!(info.status.is_solved(), "tick {tick}: {info:?}");
+        check_kkt(&format!("tick {tick}"), &config, &data, &s);
+        let mut fresh = solver(config);
+        assert!(fresh.solve(&data).status.is_solved());
+        let diff = max_abs_diff(s.solution(), fresh.solution());
+        assert!(diff <= 1e-6, "tick {tick}: {diff:e} m/s from a fresh solve");
+        if tick > 0 {
+            rounds += info.polish_attempts;
+            iterations += info.iterations;
+        }
+        at_bound += usize::from(s.solution().iter().any(|&v| v <= -1.0 + 1e-9));
+        (position, velocity) = (position + dt * s.solution()[0], s.solution()[0]);
+    }
+    assert_eq!(at_bound, ticks, "every plan reaches the velocity bound");
+    assert!(
+        rounds <= 300 && iterations <= 400,
+        "warm ticks: {rounds} polish rounds, {iterations} ADMM iterations"
+    );
+}

@@ -109,6 +109,22 @@ fn main() {
         at(1.0),
         best.iter().position(|&b| b == at(1.0)).unwrap_or(0)
     );
+    // The slowest ticks and what their solves did.
+    let mut order: Vec<usize> = (0..best.len()).collect();
+    order.sort_by(|&a, &b| best[b].total_cmp(&best[a]));
+    for &k in order.iter().take(8) {
+        let work: Vec<String> = ticks[k]
+            .plan
+            .axes
+            .iter()
+            .map(|a| format!("{}/{}", a.polish_attempts, a.iterations))
+            .collect();
+        println!(
+            "  tick {k:>3}: {:>7.1} µs, rounds/iterations {}",
+            best[k],
+            work.join(" ")
+        );
+    }
     // Degraded plans (a solve out of budget) and the longest run of them.
     let (mut degraded, mut run_len, mut longest) = (0, 0, 0);
     for t in &ticks {

@@ -816,7 +816,7 @@ impl<const N: usize> AxisState<N> {
             }
             self.info.polish_attempts += 1;
             if !self.polish_solve(data, ws) {
-                self.repair_chains(ws);
+                self.repair_chains(data.velocity, ws);
                 continue;
             }
             match self.polish_check(data, ws) {
@@ -824,49 +824,102 @@ impl<const N: usize> AxisState<N> {
                     self.polish_accept(data, viol, dual, ws);
                     return true;
                 }
-                PolishCheck::Changed => {}
+                // The corrections may leave a chain inconsistent: repaired now, the next
+                // round's solve is not spent finding that out.
+                PolishCheck::Changed => self.repair_chains(data.velocity, ws),
                 PolishCheck::GiveUp => return false,
             }
         }
         false
     }
 
-    /// Makes the double pins of an inconsistent active set consistent: a chain must end at a
-    /// free stage, so the stage where the ramp behind a double pin changes direction is freed;
-    /// where there is none (the chain runs into another fixed velocity or back to v_now), the
-    /// double pin keeps only its velocity row.
-    fn repair_chains(&mut self, ws: &mut Workspace<N>) {
+    /// Makes the double pins whose chains are inconsistent consistent. A chain must end at a
+    /// free stage. Where the ramp behind a double pin runs back to a fixed velocity (v_now or a
+    /// velocity pin), the ramp's length is set in closed form so that its last step fits the
+    /// rate bound: a ramp straight from the fixed velocity ends one partial step later, with the
+    /// velocity pinned alone there ([`ramp_end`]); a ramp that turns (up from the fixed
+    /// velocity, then down to the pin) turns at the one free stage where both ramps meet within
+    /// the rate bounds ([`ramp_peak`]). Otherwise the turning stage is freed, or the double pin
+    /// keeps only its velocity row.
+    fn repair_chains(&mut self, v_now: f64, ws: &mut Workspace<N>) {
         let t = self.horizon;
+        let (lo, hi) = (self.lo, self.hi);
         for k in 0..t {
             let Stage::Double {
+                rate,
                 rate_upper,
+                velocity,
                 velocity_upper,
-                ..
-            } = decode(ws.modes[k], &self.lo, &self.hi)
+            } = decode(ws.modes[k], &lo, &hi)
             else {
                 continue;
             };
-            let mut freed = false;
-            for j in (0..k).rev() {
-                match decode(ws.modes[j], &self.lo, &self.hi) {
-                    Stage::Free => {
-                        freed = true;
-                        break;
-                    }
-                    Stage::Pinned {
-                        class: RATE, upper, ..
-                    } if upper == rate_upper => {}
-                    Stage::Pinned { class: RATE, .. } => {
-                        ws.modes[j] = 0;
-                        freed = true;
-                        break;
-                    }
-                    _ => break,
+            // Consistent where the chain of rate pins behind it ends at a free stage.
+            let mut bottom = k;
+            while bottom > 0 && is_rate_pin(ws.modes[bottom - 1]) {
+                bottom -= 1;
+            }
+            if bottom > 0 && ws.modes[bottom - 1] == 0 {
+                continue;
+            }
+            let same = encode_pin(RATE, rate_upper);
+            let opposite = encode_pin(RATE, !rate_upper);
+            // The same-side ramp behind the double pin: stages j..k.
+            let mut j = k;
+            while j > 0 && ws.modes[j - 1] == same {
+                j -= 1;
+            }
+            if j > 0 && ws.modes[j - 1] == opposite {
+                // The opposite ramp before it: stages i..j.
+                let mut i = j - 1;
+                while i > 0 && ws.modes[i - 1] == opposite {
+                    i -= 1;
                 }
+                let start = self.fixed_velocity(v_now, i, ws);
+                let r_opposite = if rate_upper { lo[RATE] } else { hi[RATE] };
+                match start.and_then(|v0| {
+                    ramp_peak(v0, i, rate, r_opposite, velocity, k, [lo[RATE], hi[RATE]])
+                }) {
+                    Some(peak) => {
+                        ws.modes[i..peak].fill(opposite);
+                        ws.modes[peak] = 0;
+                        ws.modes[peak + 1..k].fill(same);
+                    }
+                    None => ws.modes[j - 1] = 0,
+                }
+                continue;
             }
-            if !freed {
-                ws.modes[k] = encode_pin(VELOCITY, velocity_upper);
+            let velocity_pin = encode_pin(VELOCITY, velocity_upper);
+            match self
+                .fixed_velocity(v_now, j, ws)
+                .and_then(|v0| ramp_end(v0, j, rate, velocity, t))
+            {
+                Some(q) => {
+                    ws.modes[j..q].fill(same);
+                    ws.modes[q] = velocity_pin;
+                    if q < k {
+                        ws.modes[q + 1..=k].fill(velocity_pin);
+                    }
+                }
+                None => ws.modes[k] = velocity_pin,
             }
+        }
+    }
+
+    /// The velocity fixed before stage `i` by the active set: v_now at the start, or the
+    /// velocity of a stage `i − 1` that pins it; `None` if that stage leaves it free.
+    fn fixed_velocity(&self, v_now: f64, i: usize, ws: &Workspace<N>) -> Option<f64> {
+        if i == 0 {
+            return Some(v_now);
+        }
+        match decode(ws.modes[i - 1], &self.lo, &self.hi) {
+            Stage::Pinned {
+                class: VELOCITY,
+                bound,
+                ..
+            } => Some(bound),
+            Stage::Double { velocity, .. } => Some(velocity),
+            _ => None,
         }
     }
 
@@ -911,7 +964,8 @@ impl<const N: usize> AxisState<N> {
     /// each chain of a [`Stage::Double`]), and corrects `modes` where an active row's
     /// multiplier has the wrong sign or an inactive row is violated. A rate violation on the
     /// first free stage after kept pins starts a ramp, extended at once where the laws predict
-    /// it goes on ([`AxisState::extend_ramp`]).
+    /// it goes on ([`AxisState::extend_ramp`]). A rate ramp run past a velocity bound ends on
+    /// it: the velocity pin replaces the rate pin, and the stages after are checked from there.
     fn polish_check(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> PolishCheck {
         let t = self.horizon;
         let dt = self.config.dt;
@@ -993,7 +1047,7 @@ impl<const N: usize> AxisState<N> {
         let mut changed = false;
         let (mut viol_max, mut dual_max) = (0.0_f64, 0.0_f64);
         let (mut p, mut vprev) = (data.position, data.velocity);
-        let mut ramp_end = 0;
+        let mut skip_to = 0;
         // Every stage so far is pinned, and keeps its pin this round.
         let mut prefix_kept = true;
         for k in 0..t {
@@ -1002,7 +1056,7 @@ impl<const N: usize> AxisState<N> {
             p += dt * u;
             let vals = [u - vprev, u, p];
             vprev = u;
-            if k < ramp_end {
+            if k < skip_to {
                 continue;
             }
             let code = ws.modes[k];
@@ -1037,7 +1091,7 @@ impl<const N: usize> AxisState<N> {
                     // Only where every earlier stage keeps its pin: then this stage's state
                     // is the next solve's, and so are the laws after it.
                     if worst.1 == RATE && kept {
-                        ramp_end = self.extend_ramp(ws, k, p_k, v_prev, worst.2, eps_prim);
+                        skip_to = self.extend_ramp(ws, k, p_k, v_prev, worst.2, eps_prim);
                     }
                 }
                 continue;
@@ -1059,7 +1113,26 @@ impl<const N: usize> AxisState<N> {
             }
             if worst.0 > eps_prim {
                 changed = true;
-                keep = add_row(keep, (worst.1, worst.2));
+                let (class, upper) = (worst.1, worst.2);
+                keep = if class == VELOCITY
+                    && code == encode_pin(RATE, upper)
+                    && v_prev >= self.lo[VELOCITY]
+                    && v_prev <= self.hi[VELOCITY]
+                {
+                    // A ramp run past the velocity bound from within it: the step onto the
+                    // bound is within the rate bound, so the velocity pin replaces the rate
+                    // pin. The stages after are checked from the pinned velocity.
+                    let bound = if upper {
+                        self.hi[VELOCITY]
+                    } else {
+                        self.lo[VELOCITY]
+                    };
+                    p += dt * (bound - u);
+                    vprev = bound;
+                    [Some((VELOCITY, upper)), None]
+                } else {
+                    add_row(keep, (class, upper))
+                };
             }
             let new_code = encode_rows(keep);
             prefix_kept &= new_code == code;
@@ -1258,6 +1331,48 @@ fn sides(code: u8) -> [i8; CLASSES] {
         .get(usize::from(code))
         .copied()
         .unwrap_or([0; CLASSES])
+}
+
+/// The stage where a ramp at `rate` per stage from the fixed velocity `v0` (before stage `j`)
+/// reaches `target`, its last step partial: the stages `j..q` are at the rate bound and stage
+/// `q` steps onto the target within it. `None` if the ramp heads away from the target or ends
+/// past the horizon `t`.
+fn ramp_end(v0: f64, j: usize, rate: f64, target: f64, t: usize) -> Option<usize> {
+    let steps = libm::ceil((target - v0) / rate);
+    // At least one step, and a whole number of stages within the horizon.
+    if !(steps >= 1.0 && steps <= (t - j) as f64) {
+        return None;
+    }
+    Some(j + steps as usize - 1)
+}
+
+/// The free stage `p` of a ramp that turns: from the fixed velocity `v0` (before stage `i`) at
+/// `r_up` per stage over `i..p`, then at `r_down` per stage over `p + 1..=k` onto `target` at
+/// stage `k`. Stage p's own step, v_p − v_{p−1}, must lie within `rate` (the rate bounds):
+/// that leaves one p. `None` if it is not in `i..k`.
+fn ramp_peak(
+    v0: f64,
+    i: usize,
+    r_down: f64,
+    r_up: f64,
+    target: f64,
+    k: usize,
+    rate: [f64; 2],
+) -> Option<usize> {
+    // v_p − v_{p−1} = c + p·d.
+    let d = r_down - r_up;
+    let c = target - v0 - k as f64 * r_down + i as f64 * r_up;
+    let from = if d > 0.0 { rate[0] } else { rate[1] };
+    let p = libm::ceil((from - c) / d);
+    if !(p >= i as f64 && p < k as f64) {
+        return None;
+    }
+    Some(p as usize)
+}
+
+/// Whether `code` pins the rate row alone.
+fn is_rate_pin(code: u8) -> bool {
+    code == encode_pin(RATE, false) || code == encode_pin(RATE, true)
 }
 
 fn encode_pin(class: usize, upper: bool) -> u8 {
