@@ -105,14 +105,49 @@ impl Stage {
     }
 }
 
+/// The polishing solve's cost-to-go of the stages from some k on, as a function of the state
+/// s = (p_k, v_{k−1}): V(s) = ½sᵀPs − qᵀs + const; and the velocity a chain through those
+/// stages requires of v_{k−1} (see [`Stage::Double`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CostToGo {
+    pub(crate) p_pp: f64,
+    pub(crate) p_pv: f64,
+    pub(crate) p_vv: f64,
+    pub(crate) q_p: f64,
+    pub(crate) q_v: f64,
+    pub(crate) required: Option<f64>,
+}
+
+impl CostToGo {
+    /// No cost: past the horizon.
+    pub(crate) const ZERO: Self = Self {
+        p_pp: 0.0,
+        p_pv: 0.0,
+        p_vv: 0.0,
+        q_p: 0.0,
+        q_v: 0.0,
+        required: None,
+    };
+
+    /// ∇V at (p, v): the costate of the state.
+    pub(crate) fn gradient(&self, p: f64, v: f64) -> (f64, f64) {
+        (
+            self.p_pp * p + self.p_pv * v - self.q_p,
+            self.p_pv * p + self.p_vv * v - self.q_v,
+        )
+    }
+}
+
 /// Exact equality-constrained LQR backward pass of the polishing step: for each stage k either
 /// minimises over v_k (free) or applies the law of its pinned row. Writes the per-stage affine
 /// laws v_k = kp[k]·p_k + kv[k]·v_{k−1} + kappa[k], and marks in `chain` the stages whose
 /// velocity a [`Stage::Double`] further on fixes.
 ///
-/// `stage(k)` gives the treatment of stage k; `vo`, `po` are the object data; `v_now` is
-/// v_{−1}. Returns `false` if the active set is inconsistent (a chain runs into a stage whose
-/// velocity is already fixed otherwise, or back to v_{−1} with another value).
+/// `stage(k)` gives the treatment of stage k; `vo`, `po` are the object data of the stages
+/// solved, `0..vo.len()`; `tail` is the cost-to-go of the stages after them; `v_now` is
+/// v_{−1}. The cost-to-go from stage `record` on is written to `recorded`. Returns `false` if
+/// the active set is inconsistent (a chain runs into a stage whose velocity is already fixed
+/// otherwise, or back to v_{−1} with another value).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn polish_backward(
     config: &AxisConfig,
@@ -124,16 +159,24 @@ pub(crate) fn polish_backward(
     kv: &mut [f64],
     kappa: &mut [f64],
     chain: &mut [bool],
+    tail: CostToGo,
+    record: usize,
+    recorded: &mut CostToGo,
 ) -> bool {
     let tol = 1e-9 * (1.0 + v_now.abs());
     let mut consistent = true;
-    // The velocity the current stage must take because of a Double further on.
-    let mut required: Option<f64> = None;
     let w = &config.weights;
     let dt = config.dt;
     let c_p = w.beta - w.gamma;
-    let (mut p_pp, mut p_pv, mut p_vv) = (0.0, 0.0, 0.0);
-    let (mut q_p, mut q_v) = (0.0, 0.0);
+    let CostToGo {
+        mut p_pp,
+        mut p_pv,
+        mut p_vv,
+        mut q_p,
+        mut q_v,
+        // The velocity the current stage must take because of a Double further on.
+        mut required,
+    } = tail;
     for k in (0..vo.len()).rev() {
         // Fold in the position cost of p_{k+1}: ½c_p p² − βp_o p.
         let (t_pp, t_pv, t_vv) = (p_pp + c_p, p_pv, p_vv);
@@ -241,6 +284,16 @@ pub(crate) fn polish_backward(
                 q_p = a * k1 + f11 * r1 + f21 * r2;
                 q_v = a * k2 + f12 * r1 + f22 * r2;
             }
+        }
+        if k == record {
+            *recorded = CostToGo {
+                p_pp,
+                p_pv,
+                p_vv,
+                q_p,
+                q_v,
+                required,
+            };
         }
     }
     if let Some(d) = required {

@@ -2,14 +2,16 @@
 
 use super::info::{Info, PolishStatus, Status};
 use super::problem::{AxisConfig, AxisData, POSITION, RATE, VELOCITY, objective};
-use super::riccati::{GainTable, Stage, StageWeights, polish_backward};
+use super::riccati::{CostToGo, GainTable, Stage, StageWeights, polish_backward};
 use super::settings::{AdaptiveRho, Polish, Settings, SetupError};
 
 /// Number of row classes (rate, velocity, position).
 const CLASSES: usize = 3;
 /// Stages at the start of the horizon whose free laws the polish check keeps to extend a
-/// rate ramp in one round.
+/// rate ramp in one round, and whose active set each polish round searches on its own first.
 const RAMP_WINDOW: usize = 12;
+/// Most active-set corrections of the first [`RAMP_WINDOW`] stages within one polish round.
+const PREFIX_ROUNDS: usize = 4;
 
 /// Residuals and the norms OSQP scales its tolerances with.
 #[derive(Debug, Clone, Copy, Default)]
@@ -40,6 +42,17 @@ pub struct Workspace<const N: usize> {
     chain: [bool; N],
     /// The polishing solve's laws (kp, kappa) of the first stages, kept for the ramp check.
     prefix_law: [[f64; 2]; RAMP_WINDOW],
+    /// The polishing solve's cost-to-go from stage [`RAMP_WINDOW`] on.
+    tail: CostToGo,
+    /// Largest magnitude among the polished solution's constraint values (tolerance scale).
+    polish_scale: f64,
+    /// Largest stationarity term of the last full check (tolerance scale).
+    dual_scale: f64,
+    /// p_T of the polished solution.
+    polish_end: f64,
+    /// Whether this solve's polish searches the first stages' active set on its own: only from
+    /// a warm start, whose later stages' active set is worth searching against.
+    search_prefix: bool,
 }
 
 impl<const N: usize> Workspace<N> {
@@ -52,6 +65,11 @@ impl<const N: usize> Workspace<N> {
             modes: [0; N],
             chain: [false; N],
             prefix_law: [[0.0; 2]; RAMP_WINDOW],
+            tail: CostToGo::ZERO,
+            polish_scale: 0.0,
+            dual_scale: 0.0,
+            polish_end: 0.0,
+            search_prefix: false,
         }
     }
 }
@@ -126,10 +144,6 @@ pub struct AxisState<const N: usize> {
     s: [[f64; N]; CLASSES],
     /// Fingerprint of the active set the last polish started from.
     guess_signature: u64,
-    /// Largest magnitude among the polished solution's constraint values (tolerance scale).
-    polish_scale: f64,
-    /// p_T of the polished solution.
-    polish_end: f64,
     /// Length of the stored solution (0: cold).
     horizon: usize,
     info: Info,
@@ -156,8 +170,6 @@ impl<const N: usize> AxisState<N> {
             x: [0.0; N],
             s: [[0.0; N]; CLASSES],
             guess_signature: 0,
-            polish_scale: 0.0,
-            polish_end: 0.0,
             horizon: 0,
             info: Info::default(),
         };
@@ -410,6 +422,7 @@ impl<const N: usize> AxisState<N> {
         }
         let t = data.horizon();
         let warm = self.horizon > 0;
+        ws.search_prefix = warm;
         self.extend_warm_start(data, t);
         self.horizon = t;
         // Only where the budget leaves a polish round after the check.
@@ -816,17 +829,17 @@ impl<const N: usize> AxisState<N> {
             }
             self.info.polish_attempts += 1;
             if !self.polish_solve(data, ws) {
-                self.repair_chains(data.velocity, ws);
+                self.repair_chains(data.velocity, self.horizon, ws);
                 continue;
             }
-            match self.polish_check(data, ws) {
+            match self.polish_check(data, ws, self.horizon, None) {
                 PolishCheck::Accept { viol, dual } => {
                     self.polish_accept(data, viol, dual, ws);
                     return true;
                 }
                 // The corrections may leave a chain inconsistent: repaired now, the next
                 // round's solve is not spent finding that out.
-                PolishCheck::Changed => self.repair_chains(data.velocity, ws),
+                PolishCheck::Changed => self.repair_chains(data.velocity, self.horizon, ws),
                 PolishCheck::GiveUp => return false,
             }
         }
@@ -841,8 +854,9 @@ impl<const N: usize> AxisState<N> {
     /// velocity, then down to the pin) turns at the one free stage where both ramps meet within
     /// the rate bounds ([`ramp_peak`]). Otherwise the turning stage is freed, or the double pin
     /// keeps only its velocity row.
-    fn repair_chains(&mut self, v_now: f64, ws: &mut Workspace<N>) {
-        let t = self.horizon;
+    /// Only the first `end` stages are looked at and changed.
+    fn repair_chains(&mut self, v_now: f64, end: usize, ws: &mut Workspace<N>) {
+        let t = end;
         let (lo, hi) = (self.lo, self.hi);
         for k in 0..t {
             let Stage::Double {
@@ -924,27 +938,21 @@ impl<const N: usize> AxisState<N> {
     }
 
     /// The exact solve on the active set in `modes`: velocities into `kappa`. `false` if the
-    /// active set is inconsistent.
+    /// active set is inconsistent. Between the backward pass and the rollout, the active set of
+    /// the first [`RAMP_WINDOW`] stages is corrected on its own against the cost-to-go of the
+    /// rest ([`AxisState::prefix_search`]).
     fn polish_solve(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
         let t = self.horizon;
         let dt = self.config.dt;
-        let [kp, kv, kap] = &mut ws.scratch;
-        let (modes, lo, hi) = (&ws.modes, &self.lo, &self.hi);
-        let consistent = polish_backward(
-            &self.config,
-            data.object_velocity,
-            data.object_position,
-            data.velocity,
-            |k| decode(modes[k], lo, hi),
-            &mut kp[..t],
-            &mut kv[..t],
-            &mut kap[..t],
-            &mut ws.chain[..t],
-        );
-        if !consistent {
+        if !self.polish_laws(data, t, CostToGo::ZERO, ws) {
             // Nothing to roll out: the caller repairs the active set and solves again.
             return false;
         }
+        let search = ws.search_prefix && t >= 4 * RAMP_WINDOW && ws.tail.required.is_none();
+        if search && !self.prefix_search(data, ws) {
+            return false;
+        }
+        let [kp, kv, kap] = &ws.scratch;
         let (mut p, mut vprev) = (data.position, data.velocity);
         let mut scale = 0.0_f64;
         for k in 0..t {
@@ -954,8 +962,76 @@ impl<const N: usize> AxisState<N> {
             vprev = u;
             ws.kappa[k] = u;
         }
-        self.polish_scale = scale;
-        self.polish_end = p;
+        ws.polish_scale = scale;
+        ws.polish_end = p;
+        true
+    }
+
+    /// The backward pass of the polishing solve over stages `0..end`, the cost-to-go of the
+    /// stages after them being `tail`: laws into `scratch`, chains into `chain`, and (over the
+    /// whole horizon) the cost-to-go from stage [`RAMP_WINDOW`] on into `ws.tail`.
+    fn polish_laws(
+        &self,
+        data: &AxisData<'_>,
+        end: usize,
+        tail: CostToGo,
+        ws: &mut Workspace<N>,
+    ) -> bool {
+        let [kp, kv, kap] = &mut ws.scratch;
+        let (modes, lo, hi) = (&ws.modes, &self.lo, &self.hi);
+        let mut recorded = ws.tail;
+        let consistent = polish_backward(
+            &self.config,
+            &data.object_velocity[..end],
+            &data.object_position[..end],
+            data.velocity,
+            |k| decode(modes[k], lo, hi),
+            &mut kp[..end],
+            &mut kv[..end],
+            &mut kap[..end],
+            &mut ws.chain[..end],
+            tail,
+            if end == self.horizon {
+                RAMP_WINDOW
+            } else {
+                usize::MAX
+            },
+            &mut recorded,
+        );
+        ws.tail = recorded;
+        consistent
+    }
+
+    /// Corrects the active set of the first [`RAMP_WINDOW`] stages against the cost-to-go of
+    /// the rest (`ws.tail`, the rest's active set held): rollout, multipliers and corrections
+    /// of those stages alone, and their laws solved again, at most [`PREFIX_ROUNDS`] times,
+    /// each O(`RAMP_WINDOW`). Only a guess: the round's full check verifies it. `false` if the
+    /// corrected active set is inconsistent.
+    fn prefix_search(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
+        let dt = self.config.dt;
+        let tail = ws.tail;
+        for _ in 0..PREFIX_ROUNDS {
+            let (mut p, mut vprev) = (data.position, data.velocity);
+            for k in 0..RAMP_WINDOW {
+                let u = ws.scratch[0][k] * p + ws.scratch[1][k] * vprev + ws.scratch[2][k];
+                p += dt * u;
+                vprev = u;
+                ws.kappa[k] = u;
+            }
+            let costate = tail.gradient(p, vprev);
+            let check = self.polish_check(data, ws, RAMP_WINDOW, Some((p, costate)));
+            let changed = matches!(check, PolishCheck::Changed);
+            if changed {
+                self.repair_chains(data.velocity, RAMP_WINDOW, ws);
+            }
+            // The check wrote its multipliers over the laws: solve them again.
+            if !self.polish_laws(data, RAMP_WINDOW, tail, ws) {
+                return false;
+            }
+            if !changed {
+                break;
+            }
+        }
         true
     }
 
@@ -966,13 +1042,22 @@ impl<const N: usize> AxisState<N> {
     /// first free stage after kept pins starts a ramp, extended at once where the laws predict
     /// it goes on ([`AxisState::extend_ramp`]). A rate ramp run past a velocity bound ends on
     /// it: the velocity pin replaces the rate pin, and the stages after are checked from there.
-    fn polish_check(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> PolishCheck {
-        let t = self.horizon;
+    ///
+    /// `end` is the number of stages checked: the horizon, or the first stages alone with
+    /// `tail` = (p_end, ∇V) the state after them and the costate of the rest.
+    fn polish_check(
+        &mut self,
+        data: &AxisData<'_>,
+        ws: &mut Workspace<N>,
+        end: usize,
+        tail: Option<(f64, (f64, f64))>,
+    ) -> PolishCheck {
+        let t = end;
         let dt = self.config.dt;
         let w = self.config.weights;
         let c_p = w.beta - w.gamma;
 
-        let eps_prim = self.settings.eps_abs + self.settings.eps_rel * self.polish_scale;
+        let eps_prim = self.settings.eps_abs + self.settings.eps_rel * ws.polish_scale;
         // The first stages' laws (kp, κ), before the multipliers overwrite them.
         for k in 0..t.min(RAMP_WINDOW) {
             ws.prefix_law[k] = [ws.scratch[0][k], ws.scratch[2][k]];
@@ -980,10 +1065,18 @@ impl<const N: usize> AxisState<N> {
 
         // Backward: g_k = ∇f_k + Δt Σ_{j≥k} y_p,j (the stationarity terms other than the rate
         // and velocity multipliers of stages k and k + 1), then the multipliers.
-        let (mut s, mut s_y) = (0.0, 0.0);
-        let mut y_rate_next = 0.0;
-        let mut grad_norm = 0.0_f64;
-        let mut p_next = self.polish_end;
+        // Past the stages checked: the position costate and the rate multiplier of the next
+        // stage (−∂V/∂v_{end−1}).
+        let (mut p_next, (mut s, mut y_rate_next)) = match tail {
+            Some((p_end, (lambda_p, lambda_v))) => (p_end, (lambda_p, -lambda_v)),
+            None => (ws.polish_end, (0.0, 0.0)),
+        };
+        let mut s_y = 0.0;
+        let mut grad_norm = if tail.is_some() {
+            ws.dual_scale
+        } else {
+            0.0_f64
+        };
         // An open chain: (top stage, y_rate of the stage after the top).
         let mut open: Option<(usize, f64)> = None;
         for k in (0..t).rev() {
@@ -1041,6 +1134,7 @@ impl<const N: usize> AxisState<N> {
             // A chain back to v_now: its multipliers are not unique; let ADMM decide.
             return PolishCheck::GiveUp;
         }
+        ws.dual_scale = grad_norm;
         let eps_dual = self.settings.eps_abs + self.settings.eps_rel * grad_norm;
 
         // Active-set corrections, stage by stage.
@@ -1411,6 +1505,98 @@ fn decode(code: u8, lo: &[f64; CLASSES], hi: &[f64; CLASSES]) -> Stage {
                 rate_upper,
                 velocity: side(VELOCITY, velocity_upper),
                 velocity_upper,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qp::{AxisLimits, Weights};
+
+    /// A ball falling onto a plate at rest, planned over `t` stages of 1 ms.
+    fn fall(t: usize) -> ([f64; 400], [f64; 400]) {
+        let (mut vo, mut po) = ([0.0; 400], [0.0; 400]);
+        for k in 0..t {
+            let time = (k + 1) as f64 * 1e-3;
+            vo[k] = -9.81 * k as f64 * 1e-3;
+            po[k] = 0.8 - 0.5 * 9.81 * time * time;
+        }
+        (vo, po)
+    }
+
+    /// The first stages' multipliers from the cost-to-go of the rest are the whole sweep's:
+    /// the prefix search checks the same conditions as the full check, on fewer stages.
+    #[test]
+    fn the_prefix_check_recovers_the_full_checks_multipliers() {
+        let t = 380;
+        let config = AxisConfig {
+            weights: Weights::PAPER_Z,
+            limits: AxisLimits {
+                position_min: 0.15,
+                position_max: 0.9,
+                velocity_max: 1.0,
+                acceleration_max: 6.0,
+            },
+            dt: 1e-3,
+        };
+        let (vo, po) = fall(t);
+        let data = AxisData {
+            position: 0.5,
+            velocity: 0.0,
+            object_velocity: &vo[..t],
+            object_position: &po[..t],
+        };
+        let mut state = AxisState::<400>::new(config, Settings::default()).unwrap();
+        let mut ws = Workspace::new();
+        assert!(state.solve(&data, &mut ws).status.is_solved());
+        for k in 0..t {
+            ws.modes[k] = state.guess(k);
+        }
+        let active = (0..RAMP_WINDOW).filter(|&k| ws.modes[k] != 0).count();
+        assert!(active > 0, "the plan's start is on a bound");
+
+        // The full check at the solution: no change.
+        assert!(state.polish_laws(&data, t, CostToGo::ZERO, &mut ws));
+        let (mut p, mut v) = (data.position, data.velocity);
+        for k in 0..t {
+            let [kp, kv, kap] = [ws.scratch[0][k], ws.scratch[1][k], ws.scratch[2][k]];
+            let u = kp * p + kv * v + kap;
+            p += 1e-3 * u;
+            v = u;
+            ws.kappa[k] = u;
+        }
+        ws.polish_end = p;
+        let tail = ws.tail;
+        assert!(matches!(
+            state.polish_check(&data, &mut ws, t, None),
+            PolishCheck::Accept { .. }
+        ));
+        let full: [[f64; RAMP_WINDOW]; CLASSES] =
+            core::array::from_fn(|c| core::array::from_fn(|k| ws.scratch[c][k]));
+
+        // The first stages alone, against the rest's cost-to-go.
+        assert!(state.polish_laws(&data, RAMP_WINDOW, tail, &mut ws));
+        let (mut p, mut v) = (data.position, data.velocity);
+        for k in 0..RAMP_WINDOW {
+            let u = ws.scratch[0][k] * p + ws.scratch[1][k] * v + ws.scratch[2][k];
+            p += 1e-3 * u;
+            v = u;
+            ws.kappa[k] = u;
+        }
+        let costate = tail.gradient(p, v);
+        assert!(matches!(
+            state.polish_check(&data, &mut ws, RAMP_WINDOW, Some((p, costate))),
+            PolishCheck::Accept { .. }
+        ));
+        for c in 0..CLASSES {
+            for k in 0..RAMP_WINDOW {
+                let (a, b) = (full[c][k], ws.scratch[c][k]);
+                assert!(
+                    (a - b).abs() <= 1e-9 * (1.0 + a.abs()),
+                    "row {c} of stage {k}: {b} from the cost-to-go, {a} from the whole sweep"
+                );
             }
         }
     }
