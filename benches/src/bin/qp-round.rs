@@ -19,8 +19,8 @@
 
 use std::time::Instant;
 
-use softcatch_benches::AXIS_NAMES;
 use softcatch_benches::sequences::{CAPACITY, EstimateNoise, Scenario, TickRecord, run};
+use softcatch_benches::{AXIS_NAMES, Summary};
 use softcatch_core::qp::{AxisSolver, Settings};
 
 fn main() {
@@ -98,16 +98,17 @@ fn main() {
             k += 1;
         });
     }
-    let mut sorted = best.clone();
-    sorted.sort_by(f64::total_cmp);
-    let at = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+    let Some(summary) = Summary::of(&best) else {
+        eprintln!("qp-round: no plan times");
+        std::process::exit(1);
+    };
     println!(
         "plan time over the sequence (six axes, each tick's best of 5 runs): median {:.1} µs, \
          p99 {:.1} µs, max {:.1} µs (tick {})",
-        at(0.5),
-        at(0.99),
-        at(1.0),
-        best.iter().position(|&b| b == at(1.0)).unwrap_or(0)
+        summary.median,
+        summary.p99,
+        summary.max,
+        best.iter().position(|&b| b == summary.max).unwrap_or(0)
     );
     // The slowest ticks and what their solves did.
     let mut order: Vec<usize> = (0..best.len()).collect();

@@ -1077,6 +1077,9 @@ impl<const N: usize> AxisState<N> {
         } else {
             0.0_f64
         };
+        // The first stages alone correct only their rate rows: the start ramp's direction and
+        // length. Velocity and position rows there are left to the full check.
+        let rates_only = tail.is_some();
         // An open chain: (top stage, y_rate of the stage after the top).
         let mut open: Option<(usize, f64)> = None;
         for k in (0..t).rev() {
@@ -1170,6 +1173,7 @@ impl<const N: usize> AxisState<N> {
                 viol_max = viol_max.max(amount);
                 let rate_taken = worst.1 == RATE && worst.0 > eps_prim;
                 if sides[c] == 0
+                    && (c == RATE || !rates_only)
                     && ((c == RATE && amount > eps_prim) || (!rate_taken && amount > worst.0))
                 {
                     worst = (amount, c, upper);
@@ -1198,7 +1202,7 @@ impl<const N: usize> AxisState<N> {
                     let y = ws.scratch[c][k];
                     let wrong = (if upper { -y } else { y }) * if c == POSITION { dt } else { 1.0 };
                     dual_max = dual_max.max(wrong.max(0.0));
-                    if wrong > eps_dual {
+                    if wrong > eps_dual && (c == RATE || !rates_only) {
                         changed = true;
                     } else {
                         *slot = Some((c, upper));
