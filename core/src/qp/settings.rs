@@ -132,7 +132,8 @@ pub struct Settings {
     /// bounds), the shifted solution is still optimal (Bellman), so the solve costs two sweeps
     /// instead of a polish round. Default `true`.
     pub warm_check: bool,
-    /// Active-set correction rounds per polish (1 is OSQP's single polish).
+    /// Active-set correction rounds per polish (1 is OSQP's single polish); a solve from a cold
+    /// start polishes at most 8 rounds at a time. Default 12.
     pub polish_rounds: u32,
     /// Cap on the work of one solve, in iteration equivalents: an ADMM iteration or a
     /// termination check counts 1, a polish round 2 (≈ 100·T flops against ≈ 50·T; a ρ
@@ -167,7 +168,7 @@ impl Default for Settings {
             check_interval: 5,
             polish: Polish::Eager,
             warm_check: true,
-            polish_rounds: 8,
+            polish_rounds: 12,
             work_budget: u32::MAX,
         }
     }

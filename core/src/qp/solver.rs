@@ -50,9 +50,10 @@ pub struct Workspace<const N: usize> {
     dual_scale: f64,
     /// p_T of the polished solution.
     polish_end: f64,
-    /// Whether this solve's polish searches the first stages' active set on its own: only from
-    /// a warm start, whose later stages' active set is worth searching against.
-    search_prefix: bool,
+    /// Whether this solve started warm. Only then does the polish search the first stages'
+    /// active set on its own (the later stages' active set is worth searching against) and
+    /// use all of `Settings::polish_rounds`.
+    warm_start: bool,
 }
 
 impl<const N: usize> Workspace<N> {
@@ -69,7 +70,7 @@ impl<const N: usize> Workspace<N> {
             polish_scale: 0.0,
             dual_scale: 0.0,
             polish_end: 0.0,
-            search_prefix: false,
+            warm_start: false,
         }
     }
 }
@@ -422,7 +423,7 @@ impl<const N: usize> AxisState<N> {
         }
         let t = data.horizon();
         let warm = self.horizon > 0;
-        ws.search_prefix = warm;
+        ws.warm_start = warm;
         self.extend_warm_start(data, t);
         self.horizon = t;
         // Only where the budget leaves a polish round after the check.
@@ -823,7 +824,14 @@ impl<const N: usize> AxisState<N> {
             h = signature_step(h, code);
         }
         self.guess_signature = h;
-        for _ in 0..self.settings.polish_rounds {
+        // From a cold start's guess (the bound-respecting rollout) the rounds rarely settle,
+        // and where a work budget is tight they are better spent on ADMM.
+        let rounds = if ws.warm_start {
+            self.settings.polish_rounds
+        } else {
+            self.settings.polish_rounds.min(COLD_POLISH_ROUNDS)
+        };
+        for _ in 0..rounds {
             if !self.spend(POLISH_ROUND_WORK) {
                 return false;
             }
@@ -948,7 +956,7 @@ impl<const N: usize> AxisState<N> {
             // Nothing to roll out: the caller repairs the active set and solves again.
             return false;
         }
-        let search = ws.search_prefix && t >= 4 * RAMP_WINDOW && ws.tail.required.is_none();
+        let search = ws.warm_start && t >= 4 * RAMP_WINDOW && ws.tail.required.is_none();
         if search && !self.prefix_search(data, ws) {
             return false;
         }
@@ -1350,6 +1358,9 @@ impl<const N: usize> AxisState<N> {
         }
     }
 }
+
+/// Most polish rounds of a solve from a cold start.
+const COLD_POLISH_ROUNDS: u32 = 8;
 
 /// Work units of one polish round ([`Settings::work_budget`]).
 const POLISH_ROUND_WORK: u32 = 2;
