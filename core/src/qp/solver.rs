@@ -1027,17 +1027,19 @@ impl<const N: usize> AxisState<N> {
                 ws.kappa[k] = u;
             }
             let costate = tail.gradient(p, vprev);
+            // The check writes its multipliers over the laws.
+            let laws: [[f64; RAMP_WINDOW]; CLASSES] =
+                core::array::from_fn(|c| core::array::from_fn(|k| ws.scratch[c][k]));
             let check = self.polish_check(data, ws, RAMP_WINDOW, Some((p, costate)));
-            let changed = matches!(check, PolishCheck::Changed);
-            if changed {
-                self.repair_chains(data.velocity, RAMP_WINDOW, ws);
+            if !matches!(check, PolishCheck::Changed) {
+                for (row, law) in ws.scratch.iter_mut().zip(&laws) {
+                    row[..RAMP_WINDOW].copy_from_slice(law);
+                }
+                break;
             }
-            // The check wrote its multipliers over the laws: solve them again.
+            self.repair_chains(data.velocity, RAMP_WINDOW, ws);
             if !self.polish_laws(data, RAMP_WINDOW, tail, ws) {
                 return false;
-            }
-            if !changed {
-                break;
             }
         }
         true
