@@ -7,9 +7,11 @@
 //! axis from its previous solution shifted by the time elapsed, and solves.
 //!
 //! Where an axis's new problem is the tail of its last one (the same reference, and the axis
-//! where its plan said it would be), the shifted plan is checked against the termination
-//! criteria before anything else and returned if it meets them ([`Settings::warm_check`]):
-//! a nominal tick then costs two sweeps per axis instead of a polish round.
+//! where its plan said it would be), the shifted plan is still optimal (Bellman): an exact
+//! one (polished) is kept after O(1) work unless the bounds moved onto its rows
+//! ([`AxisState::set_tail`]); otherwise it is checked against the termination criteria before
+//! anything else and returned if it meets them ([`Settings::warm_check`]), two sweeps instead
+//! of a polish round.
 //!
 //! The six solves of one plan share [`PlannerConfig::work_budget`], so a plan's time is
 //! bounded by the configuration, not by the data. A solve that runs out of budget returns its
@@ -306,8 +308,6 @@ pub struct Planner<const N: usize> {
     last_time: Option<f64>,
     /// The object estimate and its epoch of the last plan.
     last_object: Option<(Ballistic, f64)>,
-    /// Each axis's measured (position, velocity) of the last plan.
-    last_state: [(f64, f64); AXES],
     /// Set by [`Planner::prime_with`]: the next plan's warm start is that plan shifted by the
     /// time since its object's epoch, not since the last plan.
     primed: bool,
@@ -341,7 +341,6 @@ impl<const N: usize> Planner<N> {
             reference_orientation: UnitQuaternion::identity(),
             last_time: None,
             last_object: None,
-            last_state: [(0.0, 0.0); AXES],
             primed: false,
             plan: Plan::default(),
         })
@@ -569,32 +568,26 @@ impl<const N: usize> Planner<N> {
                 let _ = self.solvers[i].set_rate_limits(v, a);
             }
             let solver = &mut self.solvers[i];
-            // The new problem is the old one's tail if the axis got where its plan said and its
-            // reference is the same (the object estimate, for the translations; the rotations'
-            // is zero): then the shifted plan is likely still optimal, and the solver checks
-            // that before polishing (`Settings::warm_check`).
-            let tail = (same_object || i >= 3)
-                && shift != usize::MAX
-                && as_planned(
-                    self.last_state[i],
-                    solver.solution(),
-                    shift,
-                    dt,
-                    measured[i],
-                );
-            solver.set_warm_check(cfg.settings.warm_check && tail);
-            self.last_state[i] = measured[i];
             // What the axes before left, less one polish round for each axis after this one.
             let reserved = POLISH_ROUND_WORK * (AXES - 1 - n) as u32;
             let share = work_left
                 .saturating_sub(reserved)
                 .min(cfg.settings.work_budget);
             solver.set_work_budget(share);
-            if shift == usize::MAX {
-                solver.cold_start();
-            } else {
+            let warm = shift != usize::MAX && shift < solver.solution().len();
+            if warm {
                 solver.shift(shift);
+            } else {
+                solver.cold_start();
             }
+            // The new problem is the old one's tail if the axis got where its plan said and its
+            // reference is the same (the object estimate, for the translations; the rotations'
+            // is zero): then the shifted plan is likely still optimal, and the solver keeps it
+            // if it was exact (`AxisState::set_tail`), or checks it before polishing
+            // (`Settings::warm_check`).
+            let tail = (same_object || i >= 3) && warm && as_planned(solver.start(), measured[i]);
+            solver.set_tail(tail);
+            solver.set_warm_check(cfg.settings.warm_check && tail);
             let (vo, po) = if i < 3 {
                 (&self.object_velocity[i][..t], &self.object_position[i][..t])
             } else {
@@ -684,17 +677,9 @@ impl<const N: usize> Planner<N> {
     }
 }
 
-/// `true` if an axis that was at `last` (position, velocity) and followed `plan` for `shift`
-/// steps of `dt` is at `now`, to rounding.
-fn as_planned(last: (f64, f64), plan: &[f64], shift: usize, dt: f64, now: (f64, f64)) -> bool {
-    if shift > plan.len() {
-        return false;
-    }
-    let (mut p, mut v) = last;
-    for &u in &plan[..shift] {
-        p += dt * u;
-        v = u;
-    }
+/// `true` if an axis whose shifted plan starts from (p, v) (`AxisState::start`) is at `now`,
+/// to rounding.
+fn as_planned((p, v): (f64, f64), now: (f64, f64)) -> bool {
     let close = |a: f64, b: f64| libm::fabs(a - b) <= 1e-9 * (1.0 + libm::fabs(b));
     close(p, now.0) && close(v, now.1)
 }

@@ -8,8 +8,8 @@ use softcatch_benches::clarabel_ref::{Accuracy, solve_axis};
 use softcatch_core::plan::{PlanError, PlanStatus, Planner, PlannerConfig};
 use softcatch_core::predict::Ballistic;
 use softcatch_core::qp::{
-    AxisConfig, AxisData, AxisLimits, AxisSolver, POSITION, RATE, Settings, SetupError, Status,
-    VELOCITY, Weights,
+    AxisConfig, AxisData, AxisLimits, AxisSolver, POSITION, PolishStatus, RATE, Settings,
+    SetupError, Status, VELOCITY, Weights,
 };
 use softcatch_core::{InputError, Pose, Twist};
 use softcatch_tests::alloc::assert_no_alloc;
@@ -801,4 +801,175 @@ fn a_ramp_onto_the_velocity_bound_is_found_by_the_polish_under_noise() {
         rounds <= 300 && iterations <= 400,
         "warm ticks: {rounds} polish rounds, {iterations} ADMM iterations"
     );
+}
+
+/// The tail certificate (`AxisState::set_tail`): told that the reference is the last one's
+/// shifted, the solver keeps an exact stored plan without work only where it still is the
+/// optimum. Over seeded cases of the vertical axis (the horizon cut or lengthened by up to six
+/// stages, the state on its plan or off it, the velocity bound tightened under the plan or
+/// loosened) each solve must equal a fresh solve and pass the dense KKT check, and both
+/// outcomes must occur; a zero problem (the rotations' usual one) must be kept whatever the
+/// horizon and the bounds do.
+#[test]
+fn a_kept_tail_is_the_optimum_of_the_new_problem() {
+    let dt = 1e-3;
+    let ball = Ballistic::free_fall(Vector3::new(0.45, 0.0, 0.5 + 0.27 + 0.0475)).unwrap();
+    let mut rng = StdRng::seed_from_u64(0x7a11_5eed);
+    let t0 = 390;
+    let (vo, po) = fall(&ball, 0, t0, dt);
+    let first = AxisData {
+        position: 0.5,
+        velocity: 0.0,
+        object_velocity: &vo,
+        object_position: &po,
+    };
+    let mut polished = solver(z_axis(dt));
+    polished.solve(&first);
+    // A second solve of the same problem from the first's iterate, not checked first, ends in
+    // an accepted polish.
+    polished.set_warm_check(false);
+    polished.shift(0);
+    let info = *polished.solve(&first);
+    polished.set_warm_check(true);
+    assert_eq!(info.polish, PolishStatus::Success, "{info:?}");
+    let plan = polished.solution().to_vec();
+    let peak = plan.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let (mut kept, mut solved) = (0, 0);
+    for case in 0..40 {
+        let mut config = z_axis(dt);
+        let mut s = polished.clone();
+        let t = (t0 as i64 - 1 + rng.random_range(-6..=6)) as usize;
+        let (vo1, po1) = fall(&ball, 1, t, dt);
+        let off = [0.0, 1e-13, 1e-4][case % 3];
+        let data = AxisData {
+            position: 0.5 + dt * plan[0] + off,
+            velocity: plan[0],
+            object_velocity: &vo1,
+            object_position: &po1,
+        };
+        if case % 4 == 1 {
+            config.limits.velocity_max = 0.9 * peak;
+        } else if case % 4 == 2 {
+            config.limits.velocity_max = 1.1;
+            config.limits.acceleration_max = 6.5;
+        }
+        let l = config.limits;
+        s.set_rate_limits(l.velocity_max, l.acceleration_max)
+            .unwrap();
+        s.shift(1);
+        s.set_tail(true);
+        let info = *s.solve(&data);
+        assert!(info.status.is_solved(), "case {case}: {info:?}");
+        check_kkt(&format!("case {case}"), &config, &data, &s);
+        let mut fresh = solver(config);
+        assert!(fresh.solve(&data).status.is_solved());
+        let diff = max_abs_diff(s.solution(), fresh.solution());
+        assert!(
+            diff <= 1e-6,
+            "case {case} (T {t}, off {off:e}, {info:?}): {diff:e} m/s from a fresh solve"
+        );
+        if info.work == 0 {
+            kept += 1;
+        } else {
+            solved += 1;
+        }
+    }
+    assert!(kept > 0 && solved > 0, "{kept} kept, {solved} solved again");
+
+    // A plan well inside its velocity bound (a 2 cm offset to close): a bound tightened under
+    // it moves no row, yet the plan is no longer feasible; loosened, the plan stays optimal,
+    // unless the axis is off its plan (in position or in velocity) by more than rounding.
+    let horizontal = AxisConfig {
+        weights: Weights::PAPER_XY,
+        limits: AxisLimits {
+            position_min: -1.0,
+            position_max: 1.0,
+            velocity_max: 1.0,
+            acceleration_max: 6.0,
+        },
+        dt,
+    };
+    let (still, offset) = (vec![0.0; CAP], vec![0.02; CAP]);
+    let t = 300;
+    let first = AxisData {
+        position: 0.0,
+        velocity: 0.0,
+        object_velocity: &still[..t],
+        object_position: &offset[..t],
+    };
+    let mut polished = solver(horizontal);
+    polished.solve(&first);
+    polished.set_warm_check(false);
+    polished.shift(0);
+    assert_eq!(polished.solve(&first).polish, PolishStatus::Success);
+    polished.set_warm_check(true);
+    let plan = polished.solution().to_vec();
+    let peak = plan.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    assert!(peak < 0.5, "peak {peak} m/s");
+    for (velocity_max, dp, dv, keep) in [
+        (0.5 * peak, 0.0, 0.0, false),
+        (2.0, 0.0, 0.0, true),
+        (2.0, 1e-13, 1e-13, true),
+        (2.0, 1e-4, 0.0, false),
+        (2.0, 0.0, 1e-4, false),
+    ] {
+        let mut config = horizontal;
+        config.limits.velocity_max = velocity_max;
+        let data = AxisData {
+            position: dt * plan[0] + dp,
+            velocity: plan[0] + dv,
+            object_velocity: &still[..t - 1],
+            object_position: &offset[..t - 1],
+        };
+        let mut s = polished.clone();
+        s.set_rate_limits(velocity_max, 6.0).unwrap();
+        s.shift(1);
+        s.set_tail(true);
+        let info = *s.solve(&data);
+        let label = format!("v_max {velocity_max}, off ({dp:e}, {dv:e})");
+        assert!(info.status.is_solved(), "{label}: {info:?}");
+        assert_eq!(info.work == 0, keep, "{label}: {info:?}");
+        check_kkt(&label, &config, &data, &s);
+        let mut fresh = solver(config);
+        assert!(fresh.solve(&data).status.is_solved());
+        let diff = max_abs_diff(s.solution(), fresh.solution());
+        assert!(diff <= 1e-6, "{label}: {diff:e} m/s from a fresh solve");
+    }
+
+    // The zero problem: no reference, at rest.
+    let rotation = AxisConfig {
+        weights: Weights::PAPER_XY,
+        limits: AxisLimits {
+            position_min: -3.0,
+            position_max: 3.0,
+            velocity_max: 1.0,
+            acceleration_max: 6.0,
+        },
+        dt,
+    };
+    let zeros = vec![0.0; CAP];
+    let mut s = solver(rotation);
+    let mut t = 300;
+    for tick in 0..30 {
+        let data = AxisData {
+            position: 0.0,
+            velocity: 0.0,
+            object_velocity: &zeros[..t],
+            object_position: &zeros[..t],
+        };
+        s.set_tail(tick > 0);
+        let info = *s.solve(&data);
+        assert!(info.status.is_solved(), "tick {tick}: {info:?}");
+        if tick > 0 {
+            assert_eq!(
+                info.work, 0,
+                "tick {tick}: the zero plan not kept: {info:?}"
+            );
+        }
+        assert!(s.solution().iter().all(|&v| v == 0.0), "tick {tick}");
+        s.set_rate_limits(rng.random_range(0.5..1.5), rng.random_range(4.0..8.0))
+            .unwrap();
+        s.shift(1);
+        t = t - 1 + rng.random_range(0..=2) * 3 - 3;
+    }
 }

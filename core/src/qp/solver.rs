@@ -144,7 +144,17 @@ pub struct AxisState<const N: usize> {
     /// y ([`Self::rescale`]).
     s: [[f64; N]; CLASSES],
     /// Fingerprint of the active set the last polish started from.
-    guess_signature: u64,
+    guess_signature: u32,
+    /// The stored solution is its problem's KKT point to rounding (a polish accepted it, or
+    /// it is the tail of one that was, kept by [`Self::solve`]'s tail certificate) and still
+    /// satisfies the current bounds.
+    exact: bool,
+    /// The caller's word that the next solve's reference is the stored one's tail
+    /// ([`Self::set_tail`]).
+    tail: bool,
+    /// The state (p, v) the stored solution starts from: the measured one of its solve,
+    /// moved along the plan by [`Self::shift`].
+    start: (f64, f64),
     /// Length of the stored solution (0: cold).
     horizon: usize,
     info: Info,
@@ -171,6 +181,9 @@ impl<const N: usize> AxisState<N> {
             x: [0.0; N],
             s: [[0.0; N]; CLASSES],
             guess_signature: 0,
+            exact: false,
+            tail: false,
+            start: (0.0, 0.0),
             horizon: 0,
             info: Info::default(),
         };
@@ -255,6 +268,7 @@ impl<const N: usize> AxisState<N> {
     /// Forgets the stored solution: the next solve starts cold (see `extend_warm_start`).
     pub fn cold_start(&mut self) {
         self.horizon = 0;
+        self.exact = false;
         self.x = [0.0; N];
         self.strong = [0; N];
         self.s = [[0.0; N]; CLASSES];
@@ -271,6 +285,12 @@ impl<const N: usize> AxisState<N> {
             return;
         }
         let t = self.horizon;
+        let (mut p, mut v) = self.start;
+        for &u in &self.x[..steps] {
+            p += self.config.dt * u;
+            v = u;
+        }
+        self.start = (p, v);
         self.x.copy_within(steps..t, 0);
         self.strong.copy_within(steps..t, 0);
         for c in 0..CLASSES {
@@ -315,8 +335,13 @@ impl<const N: usize> AxisState<N> {
         let (old_lo, old_hi) = (self.lo, self.hi);
         (self.lo, self.hi) = config.bounds();
         // The warm start keeps its active set: a slack (and a velocity) at an old bound moves
-        // to the new one, so the eager polish guesses the same rows as active.
+        // to the new one, so the eager polish guesses the same rows as active. An exact
+        // solution stays exact only if no row moves and every other row (whose s is its
+        // constraint value there) is within the new bounds.
         for c in [RATE, VELOCITY] {
+            if (old_lo[c], old_hi[c]) == (self.lo[c], self.hi[c]) {
+                continue;
+            }
             let tol = 1e-9 * old_hi[c];
             for k in 0..self.horizon {
                 let s = self.s[c][k];
@@ -326,8 +351,12 @@ impl<const N: usize> AxisState<N> {
                 } else if z <= old_lo[c] + tol {
                     self.lo[c]
                 } else {
+                    if s < self.lo[c] || s > self.hi[c] {
+                        self.exact = false;
+                    }
                     continue;
                 };
+                self.exact = false;
                 // y/ρ = s − z stays.
                 self.s[c][k] = moved + (s - z);
                 if c == VELOCITY {
@@ -343,6 +372,22 @@ impl<const N: usize> AxisState<N> {
     /// the tail of the last one.
     pub fn set_warm_check(&mut self, on: bool) {
         self.settings.warm_check = on;
+    }
+
+    /// Tells the following solves whether their reference (the object's velocities and
+    /// positions) is the stored solution's, shifted with it: the caller's word, which the
+    /// solver cannot check without keeping the last reference. Where it is, the state is where
+    /// the plan put it and the stored solution was exact, that solution is still optimal
+    /// (Bellman), and [`Self::solve`] returns it after O(1) work (see `keep_tail`).
+    pub fn set_tail(&mut self, on: bool) {
+        self.tail = on;
+    }
+
+    /// The state (p, v) the stored solution starts from: the measured state of its solve,
+    /// moved along the plan by each [`Self::shift`]. A receding-horizon caller compares it with
+    /// the measured state to tell whether the axis got where its plan said.
+    pub fn start(&self) -> (f64, f64) {
+        self.start
     }
 
     /// Sets the work budget of the following solves ([`Settings::work_budget`]; at least 1):
@@ -416,16 +461,22 @@ impl<const N: usize> AxisState<N> {
         // Continuing an unconverged iterate (the last solve ran out of iterations or budget):
         // its active set is no guess worth an eager polish.
         let resumed = self.horizon > 0 && self.info.status == Status::MaxIterations;
-        self.info = Info::default();
+        let last = core::mem::take(&mut self.info);
+        let exact = core::mem::take(&mut self.exact);
         if let Err(e) = data.validate(N) {
             self.info.status = Status::InvalidInput(e);
             return &self.info;
         }
         let t = data.horizon();
         let warm = self.horizon > 0;
+        let start = core::mem::replace(&mut self.start, (data.position, data.velocity));
+        let stored = self.horizon;
         ws.warm_start = warm;
         self.extend_warm_start(data, t);
         self.horizon = t;
+        if self.tail && exact && self.keep_tail(data, &last, start, stored) {
+            return &self.info;
+        }
         // Only where the budget leaves a polish round after the check.
         if self.settings.warm_check
             && warm
@@ -512,6 +563,82 @@ impl<const N: usize> AxisState<N> {
         let res = self.residuals(data);
         self.finish(data, Status::MaxIterations, res);
         &self.info
+    }
+
+    /// The tail certificate: the stored solution (`stored` stages, shifted) was a KKT point
+    /// of its problem to within (`last.prim_res`, `last.dual_res`), its reference is this
+    /// one's shifted (the caller's [`Self::set_tail`]) and the bounds changed nowhere near its
+    /// rows (`exact`), so by Bellman's principle it solves this problem but for three
+    /// differences, each bounded here in O(1) or O(added stages):
+    /// - the state's distance from `start`, where the plan put it: δv and δp move the first rate
+    ///   row and the position rows by at most max(δp, δv), and δp each stationarity term by at
+    ///   most Δt·T·|β − γ|·δp;
+    /// - a shorter horizon T: the dropped stages' pull D on every earlier stationarity term is
+    ///   the old stage T−1's term less its own parts (K), so the terms move by at most
+    ///   |K| + `last.dual_res`, and the new last stage's term is K + y_rate,T exactly;
+    /// - a longer one: the added stages (the last velocity held, `extend_warm_start`) add
+    ///   their pull E to the earlier terms, and their own terms and position rows are
+    ///   evaluated.
+    ///
+    /// Kept if both residual bounds are within `eps_abs`: the solve then returns it, with the
+    /// bounds as its residuals, after no work but the objective's sweep.
+    fn keep_tail(
+        &mut self,
+        data: &AxisData<'_>,
+        last: &Info,
+        start: (f64, f64),
+        stored: usize,
+    ) -> bool {
+        let t = self.horizon;
+        let dt = self.config.dt;
+        let w = self.config.weights;
+        let c_p = w.beta - w.gamma;
+        let (mut prim, mut dual) = (last.prim_res, last.dual_res);
+        if t < stored {
+            let k = t - 1;
+            let p_t = self.z_at(POSITION, k);
+            let own = w.alpha * (self.x[k] - data.object_velocity[k])
+                + dt * (c_p * p_t - w.beta * data.object_position[k] + self.y_at(POSITION, k))
+                + self.y_at(RATE, k)
+                + self.y_at(VELOCITY, k);
+            // K: the old stage T−1's term without the dropped stages' pull.
+            let kk = own - self.y_at(RATE, t);
+            let earlier = 2.0 * dual + libm::fabs(kk) + dt * libm::fabs(c_p) * prim;
+            dual = earlier.max(libm::fabs(own));
+        } else if t > stored {
+            // The added rows' own terms, back from the end, and their sum E.
+            let mut p = self.z_at(POSITION, stored - 1);
+            let (lo, hi) = (self.lo[POSITION], self.hi[POSITION]);
+            for k in stored..t {
+                p += dt * self.x[k];
+                prim = prim.max(lo - p).max(p - hi);
+            }
+            let (mut pull, mut added) = (0.0, 0.0_f64);
+            for k in (stored..t).rev() {
+                pull += dt * (c_p * p - w.beta * data.object_position[k]);
+                added = added.max(libm::fabs(
+                    w.alpha * (self.x[k] - data.object_velocity[k]) + pull,
+                ));
+                p -= dt * self.x[k];
+            }
+            dual = (dual + libm::fabs(pull) + dt * libm::fabs(c_p) * prim).max(added);
+        }
+        let (dp, dv) = (
+            libm::fabs(data.position - start.0),
+            libm::fabs(data.velocity - start.1),
+        );
+        prim += dp.max(dv);
+        dual += dt * t as f64 * libm::fabs(c_p) * dp;
+        let eps = self.settings.eps_abs;
+        if !(prim <= eps && dual <= eps) {
+            return false;
+        }
+        self.info.status = Status::Solved;
+        self.info.prim_res = prim;
+        self.info.dual_res = dual;
+        self.info.objective = objective(&self.config, data, &self.x[..t]);
+        self.exact = true;
+        true
     }
 
     /// Takes `units` from the solve's work budget ([`Settings::work_budget`]); `false`, and
@@ -804,7 +931,7 @@ impl<const N: usize> AxisState<N> {
     }
 
     /// A cheap fingerprint of the active-set guess, so an unchanged guess is not re-polished.
-    fn active_signature(&self, t: usize) -> u64 {
+    fn active_signature(&self, t: usize) -> u32 {
         (0..t).fold(SIGNATURE_SEED, |h, k| signature_step(h, self.guess(k)))
     }
 
@@ -817,7 +944,7 @@ impl<const N: usize> AxisState<N> {
     /// within tolerance. On success the iterate is replaced and `info` is final.
     fn try_polish(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
         let t = self.horizon;
-        let mut h: u64 = SIGNATURE_SEED;
+        let mut h: u32 = SIGNATURE_SEED;
         for k in 0..t {
             let code = self.guess(k);
             ws.modes[k] = code;
@@ -1329,6 +1456,7 @@ impl<const N: usize> AxisState<N> {
         }
         self.info.status = Status::Solved;
         self.info.polish = PolishStatus::Success;
+        self.exact = true;
         self.info.prim_res = viol;
         self.info.dual_res = dual;
         self.info.objective = 0.5 * cost;
@@ -1367,11 +1495,11 @@ const COLD_POLISH_ROUNDS: u32 = 8;
 /// Work units of one polish round ([`Settings::work_budget`]).
 const POLISH_ROUND_WORK: u32 = 2;
 
-const SIGNATURE_SEED: u64 = 0xcbf2_9ce4_8422_2325;
+const SIGNATURE_SEED: u32 = 0x811c_9dc5;
 
 /// One FNV-1a step over a stage code.
-fn signature_step(h: u64, code: u8) -> u64 {
-    (h ^ u64::from(code)).wrapping_mul(0x0000_0100_0000_01b3)
+fn signature_step(h: u32, code: u8) -> u32 {
+    (h ^ u32::from(code)).wrapping_mul(0x0100_0193)
 }
 
 /// What a polish check concluded.
