@@ -226,14 +226,14 @@ impl<const N: usize> AxisState<N> {
     /// The slack z of row `c` at stage `k`: Π(s).
     #[inline(always)]
     fn z_at(&self, c: usize, k: usize) -> f64 {
-        self.s[c][k].clamp(self.lo[c], self.hi[c])
+        fclamp(self.s[c][k], self.lo[c], self.hi[c])
     }
 
     /// The multiplier y of row `c` at stage `k`: ρ(s − Π(s)).
     #[inline(always)]
     fn y_at(&self, c: usize, k: usize) -> f64 {
         let s = self.s[c][k];
-        self.rho_at(c, k) * (s - s.clamp(self.lo[c], self.hi[c]))
+        self.rho_at(c, k) * (s - fclamp(s, self.lo[c], self.hi[c]))
     }
 
     /// Sets row `c` of stage `k` to slack `z` and multiplier `y` (s = z + y/ρ).
@@ -247,7 +247,7 @@ impl<const N: usize> AxisState<N> {
     #[inline(always)]
     fn rescale_row(&mut self, c: usize, k: usize, ratio: f64) {
         let s = self.s[c][k];
-        let z = s.clamp(self.lo[c], self.hi[c]);
+        let z = fclamp(s, self.lo[c], self.hi[c]);
         self.s[c][k] = z + (s - z) * ratio;
     }
 
@@ -693,7 +693,7 @@ impl<const N: usize> AxisState<N> {
             if k >= from {
                 let vals = [v - vprev, v, p];
                 for c in 0..CLASSES {
-                    let z = vals[c].clamp(self.lo[c], self.hi[c]);
+                    let z = fclamp(vals[c], self.lo[c], self.hi[c]);
                     // A vanishing multiplier: s one ulp past the bound.
                     self.s[c][k] = if from > 0 {
                         z
@@ -731,7 +731,7 @@ impl<const N: usize> AxisState<N> {
             // ρz − y = ρ(2Π(s) − s).
             let twice = |c: usize| {
                 let s = self.s[c][k];
-                2.0 * s.clamp(self.lo[c], self.hi[c]) - s
+                2.0 * fclamp(s, self.lo[c], self.hi[c]) - s
             };
             let rw = rho_a * twice(RATE);
             let g = w.alpha * data.object_velocity[k] + sigma * self.x[k] + rho_v * twice(VELOCITY);
@@ -758,11 +758,11 @@ impl<const N: usize> AxisState<N> {
             for c in 0..CLASSES {
                 let (lo, hi) = (self.lo[c], self.hi[c]);
                 let s = self.s[c][k];
-                let z = s.clamp(lo, hi);
+                let z = fclamp(s, lo, hi);
                 let s_new = s + a * (z_tilde[c] - z);
                 self.s[c][k] = s_new;
                 if track_dy {
-                    let dy = self.rho_at(c, k) * ((s_new - s_new.clamp(lo, hi)) - (s - z));
+                    let dy = self.rho_at(c, k) * ((s_new - fclamp(s_new, lo, hi)) - (s - z));
                     ws.scratch[c][k] = dy;
                 }
             }
@@ -785,9 +785,9 @@ impl<const N: usize> AxisState<N> {
             vprev = v;
             for c in 0..CLASSES {
                 let z = self.z_at(c, k);
-                prim[c] = prim[c].max((vals[c] - z).abs());
-                ax_norm[c] = ax_norm[c].max(vals[c].abs());
-                z_norm[c] = z_norm[c].max(z.abs());
+                prim[c] = fmax(prim[c], (vals[c] - z).abs());
+                ax_norm[c] = fmax(ax_norm[c], vals[c].abs());
+                z_norm[c] = fmax(z_norm[c], z.abs());
             }
         }
         // Dual: ∇f(x) + Aᵀy, by suffix sums over the position rows.
@@ -807,10 +807,10 @@ impl<const N: usize> AxisState<N> {
             let y_rate = self.y_at(RATE, k);
             let aty = y_rate - y_rate_next + self.y_at(VELOCITY, k) + dt * s_y;
             y_rate_next = y_rate;
-            dual = dual.max((px + q + aty).abs());
-            px_norm = px_norm.max(px.abs());
-            q_norm = q_norm.max(q.abs());
-            aty_norm = aty_norm.max(aty.abs());
+            dual = fmax(dual, (px + q + aty).abs());
+            px_norm = fmax(px_norm, px.abs());
+            q_norm = fmax(q_norm, q.abs());
+            aty_norm = fmax(aty_norm, aty.abs());
             p -= dt * self.x[k];
         }
         let eps = &self.settings;
@@ -846,7 +846,7 @@ impl<const N: usize> AxisState<N> {
         for k in 0..t {
             for c in 0..CLASSES {
                 let d = dy[c][k];
-                dy_norm = dy_norm.max(d.abs());
+                dy_norm = fmax(dy_norm, d.abs());
                 let offset = match c {
                     RATE if k == 0 => -data.velocity,
                     POSITION => data.position,
@@ -914,11 +914,19 @@ impl<const N: usize> AxisState<N> {
     /// bounds, on the side it is out.
     #[inline(always)]
     fn guess(&self, k: usize) -> u8 {
+        // Most stages are free: every s within its bounds.
+        let outside = (0..CLASSES).any(|c| {
+            let s = self.s[c][k];
+            s < self.lo[c] || s > self.hi[c]
+        });
+        if !outside {
+            return 0;
+        }
         let mut best = 0;
         let mut best_y = 0.0;
         for c in 0..CLASSES {
             let s = self.s[c][k];
-            let d = s - s.clamp(self.lo[c], self.hi[c]);
+            let d = s - fclamp(s, self.lo[c], self.hi[c]);
             if d != 0.0 {
                 let y = libm::fabs(self.rho_at(c, k) * d);
                 if y > best_y {
@@ -1093,7 +1101,7 @@ impl<const N: usize> AxisState<N> {
         for k in 0..t {
             let u = kp[k] * p + kv[k] * vprev + kap[k];
             p += dt * u;
-            scale = scale.max(u.abs()).max(p.abs()).max((u - vprev).abs());
+            scale = fmax(fmax(fmax(scale, u.abs()), p.abs()), (u - vprev).abs());
             vprev = u;
             ws.kappa[k] = u;
         }
@@ -1222,13 +1230,18 @@ impl<const N: usize> AxisState<N> {
         for k in (0..t).rev() {
             s += c_p * p_next - w.beta * data.object_position[k];
             let grad = w.alpha * (ws.kappa[k] - data.object_velocity[k]) + dt * s;
-            grad_norm = grad_norm.max(grad.abs());
+            grad_norm = fmax(grad_norm, grad.abs());
             p_next -= dt * ws.kappa[k];
             let g = grad + dt * s_y;
             for c in 0..CLASSES {
                 ws.scratch[c][k] = 0.0;
             }
-            let stage = decode(ws.modes[k], &self.lo, &self.hi);
+            let code = ws.modes[k];
+            if code == 0 && open.is_none() {
+                y_rate_next = 0.0;
+                continue;
+            }
+            let stage = decode(code, &self.lo, &self.hi);
             if let Some((top, y_after)) = open {
                 // A chain's stages have no position multiplier: that row keeps their g until
                 // the chain is solved.
@@ -1299,21 +1312,28 @@ impl<const N: usize> AxisState<N> {
             // since a velocity or position the rate bound cannot reach in this step is no
             // target for a pin; otherwise the most violated.
             let mut worst = (0.0, 0, false);
+            let mut most = 0.0_f64;
             for c in 0..CLASSES {
-                let below = self.lo[c] - vals[c];
-                let above = vals[c] - self.hi[c];
-                let (amount, upper) = if above > below {
-                    (above, true)
-                } else {
-                    (below, false)
-                };
-                viol_max = viol_max.max(amount);
-                let rate_taken = worst.1 == RATE && worst.0 > eps_prim;
-                if sides[c] == 0
-                    && (c == RATE || !rates_only)
-                    && ((c == RATE && amount > eps_prim) || (!rate_taken && amount > worst.0))
-                {
-                    worst = (amount, c, upper);
+                most = fmax(fmax(most, self.lo[c] - vals[c]), vals[c] - self.hi[c]);
+            }
+            viol_max = fmax(viol_max, most);
+            // Unless some row is violated beyond tolerance (rarely), nothing to activate.
+            if most > eps_prim {
+                for c in 0..CLASSES {
+                    let below = self.lo[c] - vals[c];
+                    let above = vals[c] - self.hi[c];
+                    let (amount, upper) = if above > below {
+                        (above, true)
+                    } else {
+                        (below, false)
+                    };
+                    let rate_taken = worst.1 == RATE && worst.0 > eps_prim;
+                    if sides[c] == 0
+                        && (c == RATE || !rates_only)
+                        && ((c == RATE && amount > eps_prim) || (!rate_taken && amount > worst.0))
+                    {
+                        worst = (amount, c, upper);
+                    }
                 }
             }
             if code == 0 {
@@ -1338,7 +1358,7 @@ impl<const N: usize> AxisState<N> {
                 if let Some((c, upper)) = row {
                     let y = ws.scratch[c][k];
                     let wrong = (if upper { -y } else { y }) * if c == POSITION { dt } else { 1.0 };
-                    dual_max = dual_max.max(wrong.max(0.0));
+                    dual_max = fmax(dual_max, wrong);
                     if wrong > eps_dual && (c == RATE || !rates_only) {
                         changed = true;
                     } else {
@@ -1438,9 +1458,17 @@ impl<const N: usize> AxisState<N> {
             cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
             let vals = [u - vprev, u, p];
             vprev = u;
-            let sides = sides(ws.modes[k]);
+            let code = ws.modes[k];
+            if code == 0 {
+                // A free stage: no multiplier, s on the constraint values.
+                for c in 0..CLASSES {
+                    self.s[c][k] = fclamp(vals[c], self.lo[c], self.hi[c]);
+                }
+                continue;
+            }
+            let sides = sides(code);
             for c in 0..CLASSES {
-                let z = vals[c].clamp(self.lo[c], self.hi[c]);
+                let z = fclamp(vals[c], self.lo[c], self.hi[c]);
                 let y = ws.scratch[c][k];
                 let y = match sides[c] {
                     1 => y.max(0.0),
@@ -1470,7 +1498,7 @@ impl<const N: usize> AxisState<N> {
         let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
         let mut vprev = data.velocity;
         for k in 0..t {
-            let v = self.x[k].clamp(-vmax, vmax).clamp(vprev - da, vprev + da);
+            let v = fclamp(fclamp(self.x[k], -vmax, vmax), vprev - da, vprev + da);
             self.x[k] = v;
             vprev = v;
         }
@@ -1483,9 +1511,29 @@ impl<const N: usize> AxisState<N> {
             vprev = v;
             for c in 0..CLASSES {
                 let y = self.y_at(c, k);
-                self.set_row(c, k, vals[c].clamp(self.lo[c], self.hi[c]), y);
+                self.set_row(c, k, fclamp(vals[c], self.lo[c], self.hi[c]), y);
             }
         }
+    }
+}
+
+/// max(m, x) for an accumulator `m` that is never NaN: a NaN `x` leaves it, as with
+/// `f64::max`, in one instruction instead of `f64::max`'s NaN ordering.
+#[inline(always)]
+fn fmax(m: f64, x: f64) -> f64 {
+    if x > m { x } else { m }
+}
+
+/// `x` clamped to [lo, hi], lo ≤ hi (validated bounds), NaN kept: `f64::clamp` without its
+/// assertion of lo ≤ hi, which the hot loops would otherwise evaluate at every row.
+#[inline(always)]
+fn fclamp(x: f64, lo: f64, hi: f64) -> f64 {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
     }
 }
 
