@@ -2,7 +2,7 @@
 //! scratch (`qp::Workspace`: the Riccati gains, the x-step's feed-forward terms, δy and the
 //! polish's working arrays), and each keeps only what carries to its next solve
 //! (`qp::AxisState`: the velocities, one shadow s = z + y/ρ per row, the active rows).
-//! Measured: `Planner<512>` 163 832 bytes, 8 under 160 KiB (159.6 KiB before the polish kept
+//! Measured: `Planner<512>` 163 824 bytes, 16 under 160 KiB (159.6 KiB before the polish kept
 //! its first 12 stages' laws for the ramp check; 235.6 with z and y stored apart, 400.6 with a
 //! workspace per axis), `Catcher` 213.3 KiB with its `Planner<512>` (a 1 ms planner's horizon
 //! for a 0.45 m drop).
