@@ -62,6 +62,8 @@ pub struct Setup {
     pub method: Method,
     /// The planner step, s (`None`: the default).
     pub planner_dt: Option<f64>,
+    /// The planner's work budget (`None`: the default).
+    pub work_budget: Option<u32>,
     /// The arm waits [`PRIME_TICKS`] at rest before the release, with the nominal release
     /// point announced ([`CatcherConfig::expected_release`]).
     pub prime: bool,
@@ -78,12 +80,29 @@ impl Setup {
         if let Some(dt) = self.planner_dt {
             config.planner.dt = dt;
         }
+        if let Some(b) = self.work_budget {
+            config.planner.work_budget = b;
+        }
         if self.prime {
             // The dropper's announced point: the nominal release, not this plant's.
             config.expected_release = Some(PlantConfig::default().ball0.position.into());
         }
         config
     }
+}
+
+/// The value of a `--work-budget` argument: a planner work budget the core accepts
+/// ([`softcatch_core::plan::PlannerConfig::work_budget`]).
+pub fn work_budget_arg(value: Option<&String>) -> Result<u32, String> {
+    let budget = value
+        .and_then(|v| v.parse::<u32>().ok())
+        .ok_or("--work-budget needs a whole number of iteration equivalents, e.g. 12")?;
+    let mut config = CatcherConfig::default();
+    config.planner.work_budget = budget;
+    config
+        .validate()
+        .map_err(|e| format!("--work-budget {budget}: {e}"))?;
+    Ok(budget)
 }
 
 /// The shipped post-catch model, for the methods that need one.
@@ -203,6 +222,7 @@ pub fn encode(catches: &[Recorded]) -> Vec<u8> {
             method: c.setup.method,
             contact: c.config.contact,
             planner_dt: c.setup.planner_dt,
+            work_budget: c.setup.work_budget,
             expected_release: c.config.expected_release,
             ticks: &c.inputs,
         })

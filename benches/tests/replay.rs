@@ -9,6 +9,7 @@ fn setup(method: Method) -> Setup {
     Setup {
         method,
         planner_dt: None,
+        work_budget: (method == Method::VmVic).then_some(16),
         prime: method == Method::VmVic,
     }
 }
@@ -110,6 +111,17 @@ fn a_damaged_recording_is_refused_by_name() {
         Recording::parse(&method).unwrap_err(),
         FormatError::Invalid("catch.method")
     );
+    // A work budget that is not a whole number of units (the catch's tenth configuration
+    // word after its method).
+    for bad in [2.5, -1.0, f64::NAN] {
+        let mut budget = bytes.clone();
+        budget[24 + 80..24 + 88].copy_from_slice(&bad.to_le_bytes());
+        assert_eq!(
+            Recording::parse(&budget).unwrap_err(),
+            FormatError::Invalid("catch.work_budget"),
+            "{bad}"
+        );
+    }
     // A model's table the core refuses is named by the core.
     let mut model_bytes = encode(&[record(&setup(Method::VmIc))]);
     let kernel_width = 8 + 16;

@@ -19,6 +19,7 @@
 //! [planner]
 //! dt = 0.004                      # s, a whole number of controller periods
 //! velocity_max = 1.7              # m/s, a cap on the bounds the joint limits give
+//! work_budget = 30                # a plan's solves together, in iteration equivalents
 //!
 //! [controller]
 //! damping = "double-diagonalisation"   # or "element-wise" (the paper's)
@@ -371,6 +372,7 @@ struct PlannerSection {
     workspace_max: Option<[f64; 3]>,
     floor_height: Option<f64>,
     object_radius: Option<f64>,
+    work_budget: Option<u32>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -518,6 +520,7 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     set(&mut c.planner.workspace_max, p.workspace_max);
     set(&mut c.planner.floor_height, p.floor_height);
     set(&mut c.planner.object_radius, p.object_radius);
+    set(&mut c.planner.work_budget, p.work_budget);
     if let Some(d) = file.controller.damping {
         c.controller.damping = match d {
             Damping::ElementWise => DampingDesign::ElementWise,
@@ -868,6 +871,24 @@ mod tests {
         );
         let off = parse_robot("[robot.collision]\nfrom_forecast = false\n", "t.toml").unwrap();
         assert_eq!(off.collision.from_forecast, None);
+    }
+
+    #[test]
+    fn the_planners_work_budget_is_read_and_checked() {
+        let base = CatcherConfig::default();
+        let c = parse("[planner]\nwork_budget = 12\n", "t.toml", base).unwrap();
+        assert_eq!(c.planner.work_budget, 12);
+        assert_eq!(
+            parse("", "t.toml", base).unwrap().planner.work_budget,
+            base.planner.work_budget
+        );
+        // Below one polish round per axis, and not a whole number.
+        for bad in ["work_budget = 11", "work_budget = -1", "work_budget = 12.5"] {
+            let e = parse(&format!("[planner]\n{bad}\n"), "t.toml", base)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("work_budget"), "{bad}: {e}");
+        }
     }
 
     #[test]

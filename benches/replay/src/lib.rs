@@ -10,7 +10,7 @@
 //! first; the HVS's displacement and stiffness maxima, component count m, then per component
 //! its weight, mean (7) and covariance (49, rows first)); then per catch its method, its
 //! contact configuration (plate mass, plate centre of mass, threshold, gravity), its planner
-//! step (0: the default), its announced release point (a flag and the point), its number of
+//! step (0: the default), its planner's work budget (0: the default), its announced release point (a flag and the point), its number of
 //! ticks and [`TICK_WORDS`] words per tick. Integers are stored as `f64`, exact below 2⁵³.
 //! Everything else of the configuration is the core's default on both sides.
 #![no_std]
@@ -33,7 +33,7 @@ use softcatch_core::predict::Ballistic;
 use softcatch_core::types::{Matrix6x7, Matrix7, Pose, RobotState, Wrench};
 
 /// The first bytes of every recording.
-pub const MAGIC: [u8; 8] = *b"SCRPLAY1";
+pub const MAGIC: [u8; 8] = *b"SCRPLAY2";
 /// Words per tick: the robot state (time, q, dq, τ_J, pose, Jacobian, mass matrix, Coriolis,
 /// gravity: 134), the wrench and its time (7), the object flag, position, velocity, gravity
 /// and time (11).
@@ -231,6 +231,9 @@ pub struct CatchView<'a> {
     pub contact: ContactConfig,
     /// The planner step, s, if not the default.
     pub planner_dt: Option<f64>,
+    /// The planner's work budget ([`softcatch_core::plan::PlannerConfig::work_budget`]), if
+    /// not the default.
+    pub work_budget: Option<u32>,
     /// [`CatcherConfig::expected_release`].
     pub expected_release: Option<[f64; 3]>,
     ticks: Words<'a>,
@@ -238,8 +241,8 @@ pub struct CatchView<'a> {
 }
 
 impl CatchView<'_> {
-    /// The catcher's configuration: the core's defaults with this catch's method, contact and
-    /// planner step.
+    /// The catcher's configuration: the core's defaults with this catch's method, contact,
+    /// planner step and work budget.
     pub fn config(&self) -> CatcherConfig {
         let mut config = CatcherConfig {
             method: self.method,
@@ -248,6 +251,9 @@ impl CatchView<'_> {
         };
         if let Some(dt) = self.planner_dt {
             config.planner.dt = dt;
+        }
+        if let Some(b) = self.work_budget {
+            config.planner.work_budget = b;
         }
         config.expected_release = self.expected_release;
         config
@@ -322,11 +328,18 @@ impl<'a> Recording<'a> {
                 gy,
                 gz,
                 dt,
+                budget,
                 primed,
                 rx,
                 ry,
                 rz,
-            ] = w.array::<13>("catch.config")?;
+            ] = w.array::<14>("catch.config")?;
+            // A whole number in u32's range, 0 for the default.
+            let work_budget = match budget {
+                0.0 => None,
+                b if b.fract() == 0.0 && (1.0..=f64::from(u32::MAX)).contains(&b) => Some(b as u32),
+                _ => return Err(FormatError::Invalid("catch.work_budget")),
+            };
             let len = w.count("catch.ticks", usize::MAX >> 12)?;
             let ticks = w.take(len * TICK_WORDS, "catch.ticks")?;
             *slot = Some(CatchView {
@@ -338,6 +351,7 @@ impl<'a> Recording<'a> {
                     gravity: Vector3::new(gx, gy, gz),
                 },
                 planner_dt: (dt != 0.0).then_some(dt),
+                work_budget,
                 expected_release: (primed != 0.0).then_some([rx, ry, rz]),
                 ticks,
                 len,
@@ -448,6 +462,8 @@ pub struct Catch<'a> {
     pub contact: ContactConfig,
     /// The planner step, s, if not the default.
     pub planner_dt: Option<f64>,
+    /// The planner's work budget, if not the default.
+    pub work_budget: Option<u32>,
     /// [`CatcherConfig::expected_release`].
     pub expected_release: Option<[f64; 3]>,
     /// Every tick's input, in order.
@@ -497,6 +513,7 @@ pub fn write(
             g.y,
             g.z,
             c.planner_dt.unwrap_or(0.0),
+            c.work_budget.map_or(0.0, f64::from),
         ]);
         let r = c.expected_release;
         put(&[f64::from(u8::from(r.is_some()))]);

@@ -24,7 +24,7 @@
 //! the catcher's size. `--json` prints one object instead. Exits 1 on a mismatch.
 //!
 //! Usage: `cargo run --release -p softcatch-benches --bin mcu-replay -- [--method M]…
-//! [--planner-dt S] [--prime] [--json]` (methods `fp-ic`, `vm-ic`, `vm-vic`; all by default).
+//! [--planner-dt S] [--work-budget N] [--prime] [--json]` (methods `fp-ic`, `vm-ic`, `vm-vic`; all by default).
 //! Needs `qemu-system-arm` and the `thumbv7em-none-eabihf` target.
 
 use std::path::{Path, PathBuf};
@@ -33,6 +33,7 @@ use std::process::{Command, ExitCode};
 use softcatch_benches::instructions::Counts;
 use softcatch_benches::replay::{
     PHASES, Setup, TickTrace, encode, method_name, method_named, phase_index, record, replay,
+    work_budget_arg,
 };
 use softcatch_core::catcher::{Method, Status};
 use softcatch_replay::Recording;
@@ -58,6 +59,7 @@ fn target_dir() -> PathBuf {
 struct Args {
     methods: Vec<Method>,
     planner_dt: Option<f64>,
+    work_budget: Option<u32>,
     prime: bool,
     json: bool,
 }
@@ -67,6 +69,7 @@ fn parse_args() -> Result<Args, String> {
     let mut out = Args {
         methods: Vec::new(),
         planner_dt: None,
+        work_budget: None,
         prime: false,
         json: false,
     };
@@ -89,6 +92,10 @@ fn parse_args() -> Result<Args, String> {
                     Some(dt) if dt > 0.0 => out.planner_dt = Some(dt),
                     _ => return Err("--planner-dt needs a period in seconds, e.g. 0.001".into()),
                 }
+            }
+            "--work-budget" => {
+                i += 1;
+                out.work_budget = Some(work_budget_arg(args.get(i))?);
             }
             "--prime" => out.prime = true,
             "--json" => out.json = true,
@@ -313,6 +320,7 @@ fn run(args: &Args) -> Result<bool, String> {
         .map(|&method| Setup {
             method,
             planner_dt: args.planner_dt,
+            work_budget: args.work_budget,
             prime: args.prime,
         })
         .collect();

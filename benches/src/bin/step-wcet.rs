@@ -19,7 +19,9 @@
 //! The worst case on a shared, non-real-time machine is the scheduler's as much as the code's:
 //! run it pinned to one core, e.g.
 //! `taskset -c 0 cargo run --release -p softcatch-benches --bin step-wcet [--json] [--planner-dt S]`
-//! (`--planner-dt` overrides the catcher's planner step, s; the JSON then says `planner_dt_s`).
+//! (`--planner-dt` overrides the catcher's planner step, s; the JSON then says `planner_dt_s`;
+//! `--work-budget N` the planner's work budget, `PlannerConfig::work_budget`, and the JSON says
+//! `work_budget`).
 //! `--prime`: the arm waits 50 ms at rest before each release with the nominal release point
 //! announced (`CatcherConfig::expected_release`), so the catcher plans the catch in Idle; those
 //! Idle ticks are timed too (the JSON says `primed`).
@@ -40,6 +42,7 @@ use softcatch_benches::Summary;
 use softcatch_benches::instructions::{Counts, count_calls, valgrind_available};
 use softcatch_benches::replay::{
     METHODS, PHASES, Setup, closed_loop, encode, method_named, phase_index, record, replay,
+    work_budget_arg,
 };
 use softcatch_core::catcher::{Catcher, CatcherConfig};
 use softcatch_fixtures::{PlantConfig, RunStatus};
@@ -129,6 +132,9 @@ fn counts(setup: &Setup, name: &str) -> Result<PhaseCounts, String> {
     if let Some(dt) = setup.planner_dt {
         args.extend(["--planner-dt".to_owned(), dt.to_string()]);
     }
+    if let Some(b) = setup.work_budget {
+        args.extend(["--work-budget".to_owned(), b.to_string()]);
+    }
     if setup.prime {
         args.push("--prime".to_owned());
     }
@@ -173,6 +179,17 @@ fn main() {
         None => None,
     };
     let planner_dt_used = planner_dt.unwrap_or(CatcherConfig::default().planner.dt);
+    let work_budget = match args.iter().position(|a| a == "--work-budget") {
+        Some(i) => match work_budget_arg(args.get(i + 1)) {
+            Ok(b) => Some(b),
+            Err(e) => {
+                eprintln!("step-wcet: {e}");
+                std::process::exit(2);
+            }
+        },
+        None => None,
+    };
+    let work_budget_used = work_budget.unwrap_or(CatcherConfig::default().planner.work_budget);
     let prime = args.iter().any(|a| a == "--prime");
     if let Some(i) = args.iter().position(|a| a == "--count-child") {
         let Some(method) = args.get(i + 1).and_then(|m| method_named(m)) else {
@@ -182,6 +199,7 @@ fn main() {
         count_child(&Setup {
             method,
             planner_dt,
+            work_budget,
             prime,
         });
         return;
@@ -196,8 +214,8 @@ fn main() {
     if !json {
         println!(
             "step-wcet: Catcher::step wall time on the fixture's 27 cm catch, ≥ {MIN_TICKS} \
-             timed calls per method, planner step {:.0} ms{}; size_of::<Catcher>() = \
-             {catcher_bytes} bytes ({:.1} KiB)",
+             timed calls per method, planner step {:.0} ms, work budget {work_budget_used}{}; \
+             size_of::<Catcher>() = {catcher_bytes} bytes ({:.1} KiB)",
             planner_dt_used * 1e3,
             if prime {
                 ", primed during 50 ms at rest"
@@ -232,6 +250,7 @@ fn main() {
         let setup = Setup {
             method,
             planner_dt,
+            work_budget,
             prime,
         };
         let counted = if instructions {
@@ -318,6 +337,7 @@ fn main() {
     if json {
         report.insert("catcher_bytes".to_owned(), catcher_bytes.into());
         report.insert("planner_dt_s".to_owned(), planner_dt_used.into());
+        report.insert("work_budget".to_owned(), work_budget_used.into());
         report.insert("primed".to_owned(), prime.into());
         println!("{}", serde_json::Value::Object(report));
     }
