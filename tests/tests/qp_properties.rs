@@ -973,3 +973,70 @@ fn a_kept_tail_is_the_optimum_of_the_new_problem() {
         t = t - 1 + rng.random_range(0..=2) * 3 - 3;
     }
 }
+
+/// A solve that the work budget stops inside its polish goes on from the polish's working set
+/// in the next solve (`AxisState`'s carried working set) instead of guessing again from the
+/// unconverged iterate. The vertical axis of a 1 ms planner (T ≈ 400), cold, re-solved each
+/// tick on a receding horizon with a per-solve budget of a few polish rounds, must converge to
+/// a fresh solve's optimum within a bounded number of ticks, and every unfinished solve must
+/// stay within its budget and its bounds.
+#[test]
+fn a_polish_stopped_by_the_budget_goes_on_from_its_working_set() {
+    let dt = 1e-3;
+    let config = z_axis(dt);
+    let (lo, hi) = config.bounds();
+    for (drop, budget) in [(0.27, 8), (0.27, 12), (0.45, 8), (0.45, 16)] {
+        let ball = Ballistic::free_fall(Vector3::new(0.45, 0.0, 0.5 + drop + 0.0475)).unwrap();
+        let t0 = ((2.0 * (drop + 0.5 - 0.15) / 9.81f64).sqrt() / dt) as usize;
+        let mut s = solver(config);
+        s.set_work_budget(budget);
+        let (mut position, mut velocity) = (0.5, 0.0);
+        let mut solved_at = None;
+        for tick in 0..60 {
+            let t = t0 - tick;
+            let (vo, po) = fall(&ball, tick, t, dt);
+            let data = AxisData {
+                position,
+                velocity,
+                object_velocity: &vo,
+                object_position: &po,
+            };
+            if tick > 0 {
+                s.shift(1);
+            }
+            let info = *s.solve(&data);
+            let label = format!("{drop} m, budget {budget}, tick {tick}");
+            assert!(info.work <= budget, "{label}: {info:?}");
+            if info.status.is_solved() {
+                check_kkt(&label, &config, &data, &s);
+                let mut fresh = solver(config);
+                assert!(fresh.solve(&data).status.is_solved());
+                let diff = max_abs_diff(s.solution(), fresh.solution());
+                assert!(diff <= 1e-6, "{label}: {diff:e} m/s from a fresh solve");
+                solved_at = Some(tick);
+                break;
+            }
+            assert_eq!(info.status, Status::MaxIterations, "{label}");
+            // Unfinished, the executed solution still respects the rate and velocity bounds.
+            let mut v_prev = velocity;
+            for &v in s.solution() {
+                assert!(
+                    v - v_prev >= lo[0] - 1e-12 && v - v_prev <= hi[0] + 1e-12,
+                    "{label}"
+                );
+                assert!(v >= lo[1] - 1e-12 && v <= hi[1] + 1e-12, "{label}");
+                v_prev = v;
+            }
+            (position, velocity) = (position + dt * s.solution()[0], s.solution()[0]);
+        }
+        let tick = solved_at.unwrap_or_else(|| panic!("{drop} m, budget {budget}: unsolved"));
+        println!("{drop} m, budget {budget}: solved at tick {tick}");
+        // Measured: ticks 25, 17, 32 and 7. Continuing ADMM alone instead: tick 58 for the
+        // first, and the second ends at tick 41 on ADMM's tolerance, 3.3e-6 m/s from the
+        // optimum.
+        assert!(
+            tick <= 40,
+            "{drop} m, budget {budget}: solved at tick {tick}"
+        );
+    }
+}

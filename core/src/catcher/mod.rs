@@ -39,8 +39,9 @@
 //!   [`PLANNER_WORK_BUDGET`] = 30 iteration equivalents by default
 //!   ([`PlannerConfig::work_budget`]); while a solve is unfinished the plan is
 //!   [`PlanStatus::Degraded`], its bound-respecting iterate is executed, and the next plan
-//!   continues from it, without the eager polish. There is no preparation solve in Idle, which
-//!   may last a single tick.
+//!   continues from it: ADMM from its iterate, or the polish from its working set where the
+//!   budget stopped the polish. There is no preparation solve in Idle, which may last a single
+//!   tick.
 //! - After contact the KMP (adapted at the measured contact state) is followed along its own
 //!   path with a time scaling: a phase σ replaces the time since contact and advances at a
 //!   rate r ∈ (0, 1], dσ/dt = r. The desired position is the KMP's mean position at σ and the

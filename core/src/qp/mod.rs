@@ -44,7 +44,8 @@
 //! in one number (iterations, checks and polish rounds together), which is what a hard
 //! real-time caller needs: it caps the solve's time at the budget times the cost of one unit
 //! (≈ 1.5 µs at T = 100 on the development machine), and a receding-horizon caller continues
-//! from the unconverged iterate at its next solve.
+//! from the unconverged iterate at its next solve: ADMM from its iterate, or the polish's
+//! active-set rounds from the working set the budget stopped them in.
 //!
 //! Memory is fixed by the capacity N. What carries from one solve to the next
 //! ([`AxisState`]: the velocities, one number s = z + y/ρ per row for the slack and dual

@@ -7,6 +7,8 @@ use super::settings::{AdaptiveRho, Polish, Settings, SetupError};
 
 /// Number of row classes (rate, velocity, position).
 const CLASSES: usize = 3;
+/// The bits of `AxisState::strong` that mark strong-ρ rows, one per class.
+const STRONG_BITS: u8 = (1 << CLASSES) - 1;
 /// Stages at the start of the horizon whose free laws the polish check keeps to extend a
 /// rate ramp in one round, and whose active set each polish round searches on its own first.
 const RAMP_WINDOW: usize = 12;
@@ -131,7 +133,8 @@ pub struct AxisState<const N: usize> {
     rho: [f64; CLASSES],
     /// ρ of rows away from their bounds, `rho · settings.rho_inactive_ratio`.
     rho_weak: [f64; CLASSES],
-    /// Per stage, bit c set if row c is treated as active (strong ρ).
+    /// Per stage, bit c set if row c is treated as active (strong ρ); the high nibble holds
+    /// the stage's mode in the carried polish working set ([`Self::carried`]).
     strong: [u8; N],
     lo: [f64; CLASSES],
     hi: [f64; CLASSES],
@@ -145,6 +148,10 @@ pub struct AxisState<const N: usize> {
     s: [[f64; N]; CLASSES],
     /// Fingerprint of the active set the last polish started from.
     guess_signature: u32,
+    /// The work budget stopped the last solve in its polish, whose next working set (the
+    /// corrected active set) is kept per stage in `strong`'s high nibble: the resumed solve's
+    /// polish goes on from it instead of guessing again from the unconverged iterate.
+    carried: bool,
     /// The stored solution is its problem's KKT point to rounding (a polish accepted it, or
     /// it is the tail of one that was, kept by [`Self::solve`]'s tail certificate) and still
     /// satisfies the current bounds.
@@ -181,6 +188,7 @@ impl<const N: usize> AxisState<N> {
             x: [0.0; N],
             s: [[0.0; N]; CLASSES],
             guess_signature: 0,
+            carried: false,
             exact: false,
             tail: false,
             start: (0.0, 0.0),
@@ -265,13 +273,13 @@ impl<const N: usize> AxisState<N> {
         }
     }
 
-    /// Forgets the stored solution: the next solve starts cold (see `extend_warm_start`).
+    /// Forgets the stored solution: the next solve starts cold (see `extend_warm_start`, which
+    /// writes every stage it uses, so nothing is cleared here: O(1) instead of the whole
+    /// capacity's arrays).
     pub fn cold_start(&mut self) {
         self.horizon = 0;
         self.exact = false;
-        self.x = [0.0; N];
-        self.strong = [0; N];
-        self.s = [[0.0; N]; CLASSES];
+        self.carried = false;
     }
 
     /// Shifts the stored solution `steps` steps forward in time, the warm start for the next
@@ -418,10 +426,10 @@ impl<const N: usize> AxisState<N> {
                     bits |= 1 << c;
                 }
             }
-            let old = self.strong[k];
+            let old = self.strong[k] & STRONG_BITS;
             if bits != old {
                 changed = true;
-                self.strong[k] = bits;
+                self.strong[k] = (self.strong[k] & !STRONG_BITS) | bits;
                 // Keep y across the row's new ρ.
                 for c in 0..CLASSES {
                     let (was, now) = (old & (1 << c) != 0, bits & (1 << c) != 0);
@@ -459,8 +467,10 @@ impl<const N: usize> AxisState<N> {
     /// caller), and returns the report.
     pub fn solve(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> &Info {
         // Continuing an unconverged iterate (the last solve ran out of iterations or budget):
-        // its active set is no guess worth an eager polish.
+        // its active set is no guess worth an eager polish, but a working set the budget
+        // stopped the polish in is worth going on from.
         let resumed = self.horizon > 0 && self.info.status == Status::MaxIterations;
+        let carried = core::mem::take(&mut self.carried) && resumed;
         let last = core::mem::take(&mut self.info);
         let exact = core::mem::take(&mut self.exact);
         if let Err(e) = data.validate(N) {
@@ -494,10 +504,26 @@ impl<const N: usize> AxisState<N> {
         let mut last_polish_signature = None;
         let mut previous_signature = None;
         // Cold, the first guess is the active set of the bound-respecting rollout that follows
-        // the object (see `extend_warm_start`); the rounds correct it.
-        if self.settings.polish == Polish::Eager && !resumed {
-            if self.try_polish(data, ws) {
-                return &self.info;
+        // the object (see `extend_warm_start`); the rounds correct it. Resumed, the polish goes
+        // on from its carried working set, if the last solve stopped in it.
+        if self.settings.polish == Polish::Eager && (!resumed || carried) {
+            match self.try_polish(data, carried, ws) {
+                RoundsEnd::Accepted => return &self.info,
+                // The budget ends the solve in the polish. Its last round's solution, made
+                // bound-respecting, is a better plan to execute than the iterate it started
+                // from (cold: the rollout that follows the object down, where the optimum
+                // first rises); the next solve goes on from the working set.
+                RoundsEnd::OutOfBudget { solved } => {
+                    if solved {
+                        let t = self.horizon;
+                        self.x[..t].copy_from_slice(&ws.kappa[..t]);
+                    }
+                    self.project(data);
+                    let res = self.residuals(data);
+                    self.finish(data, Status::MaxIterations, res);
+                    return &self.info;
+                }
+                RoundsEnd::GaveUp | RoundsEnd::OutOfRounds => {}
             }
             last_polish_signature = Some(self.guess_signature);
         }
@@ -540,7 +566,7 @@ impl<const N: usize> AxisState<N> {
                     converged || (stable && fresh)
                 }
             };
-            if polish_now && self.try_polish(data, ws) {
+            if polish_now && matches!(self.try_polish(data, false, ws), RoundsEnd::Accepted) {
                 return &self.info;
             }
             if converged {
@@ -685,6 +711,12 @@ impl<const N: usize> AxisState<N> {
                 v_last = target.clamp(v_last - da, v_last + da);
             }
             self.x[k] = v_last;
+            // Cold, every row weak; added stages are free in a carried working set.
+            self.strong[k] = if from == 0 {
+                0
+            } else {
+                self.strong[k] & STRONG_BITS
+            };
         }
         let (mut vprev, mut p) = (data.velocity, data.position);
         for k in 0..t {
@@ -950,15 +982,47 @@ impl<const N: usize> AxisState<N> {
     /// most `polish_rounds` times (Hintermüller, Ito & Kunisch, SIAM J. Optim. 2002). A result
     /// is accepted only when it is primal feasible with correctly signed multipliers, both
     /// within tolerance. On success the iterate is replaced and `info` is final.
-    fn try_polish(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
+    fn try_polish(
+        &mut self,
+        data: &AxisData<'_>,
+        carried: bool,
+        ws: &mut Workspace<N>,
+    ) -> RoundsEnd {
         let t = self.horizon;
         let mut h: u32 = SIGNATURE_SEED;
         for k in 0..t {
-            let code = self.guess(k);
+            let code = if carried {
+                self.strong[k] >> 4
+            } else {
+                self.guess(k)
+            };
             ws.modes[k] = code;
             h = signature_step(h, code);
         }
         self.guess_signature = h;
+        if carried {
+            // Chains the shift and the new state made inconsistent.
+            self.repair_chains(data.velocity, t, ws);
+        }
+        self.polish_rounds(data, ws)
+    }
+
+    /// The polish rounds from the working set in `ws.modes`. Where the work budget stops them
+    /// unfinished, the working set they would go on from is carried to the next solve; where
+    /// they spend their rounds, ADMM goes on instead (those rounds were not settling).
+    fn polish_rounds(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> RoundsEnd {
+        let end = self.polish_rounds_inner(data, ws);
+        if matches!(end, RoundsEnd::OutOfBudget { .. }) {
+            for k in 0..self.horizon {
+                self.strong[k] = (self.strong[k] & STRONG_BITS) | (ws.modes[k] << 4);
+            }
+            self.carried = true;
+        }
+        end
+    }
+
+    fn polish_rounds_inner(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> RoundsEnd {
+        let mut solved = false;
         // From a cold start's guess (the bound-respecting rollout) the rounds rarely settle,
         // and where a work budget is tight they are better spent on ADMM.
         let rounds = if ws.warm_start {
@@ -968,25 +1032,27 @@ impl<const N: usize> AxisState<N> {
         };
         for _ in 0..rounds {
             if !self.spend(POLISH_ROUND_WORK) {
-                return false;
+                return RoundsEnd::OutOfBudget { solved };
             }
             self.info.polish_attempts += 1;
             if !self.polish_solve(data, ws) {
+                solved = false;
                 self.repair_chains(data.velocity, self.horizon, ws);
                 continue;
             }
+            solved = true;
             match self.polish_check(data, ws, self.horizon, None) {
                 PolishCheck::Accept { viol, dual } => {
                     self.polish_accept(data, viol, dual, ws);
-                    return true;
+                    return RoundsEnd::Accepted;
                 }
                 // The corrections may leave a chain inconsistent: repaired now, the next
                 // round's solve is not spent finding that out.
                 PolishCheck::Changed => self.repair_chains(data.velocity, self.horizon, ws),
-                PolishCheck::GiveUp => return false,
+                PolishCheck::GiveUp => return RoundsEnd::GaveUp,
             }
         }
-        false
+        RoundsEnd::OutOfRounds
     }
 
     /// Makes the double pins whose chains are inconsistent consistent. A chain must end at a
@@ -1558,6 +1624,17 @@ enum PolishCheck {
     Changed,
     /// The active set has a structure the polish does not resolve: leave it to ADMM.
     GiveUp,
+}
+
+/// How a solve's polish rounds ended.
+enum RoundsEnd {
+    Accepted,
+    GaveUp,
+    OutOfRounds,
+    /// `solved`: the last round's exact solve succeeded (its velocities are in `ws.kappa`).
+    OutOfBudget {
+        solved: bool,
+    },
 }
 
 /// The active rows of a stage as (class, upper) pairs.
