@@ -11,7 +11,12 @@
 //! OSQP runs in Python (benches/peers/osqp_peer.py, PyPI `osqp`) on a problem file this binary
 //! writes; it is skipped, and the table says so, when Python or the package is missing.
 //!
-//! Usage: `cargo run --release -p softcatch-benches --bin qp-peers [-- --json] [--no-osqp]`
+//! `--work-budget N` gives our planner that shared work budget (`PlannerConfig::work_budget`;
+//! unbounded by default): a tick may then end `Degraded`, and ours reports the degraded plans,
+//! the longest run of them, and max |Δv| over the planned ticks beside that over all.
+//!
+//! Usage: `cargo run --release -p softcatch-benches --bin qp-peers [-- --json] [--no-osqp]
+//! [--work-budget N]`
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -27,6 +32,9 @@ struct SolverStats {
     iters: Vec<f64>,
     max_dv: f64,
     note: Option<String>,
+    /// Ours under a work budget: degraded plans, the longest run of them, and max |Δv| over
+    /// the planned ticks.
+    budgeted: Option<(usize, usize, f64)>,
 }
 
 impl SolverStats {
@@ -34,11 +42,19 @@ impl SolverStats {
         let t = Summary::of(&self.tick_us);
         let i = Summary::of(&self.iters);
         match (t, i) {
-            (Some(t), Some(i)) => json!({
-                "median_us": t.median, "p99_us": t.p99, "max_us": t.max,
-                "iters_median": i.median, "iters_max": i.max, "max_dv": self.max_dv,
-                "note": self.note,
-            }),
+            (Some(t), Some(i)) => {
+                let mut v = json!({
+                    "median_us": t.median, "p99_us": t.p99, "max_us": t.max,
+                    "iters_median": i.median, "iters_max": i.max, "max_dv": self.max_dv,
+                    "note": self.note,
+                });
+                if let (Some((degraded, run, dv)), Some(m)) = (self.budgeted, v.as_object_mut()) {
+                    m.insert("degraded_plans".into(), degraded.into());
+                    m.insert("longest_degraded_run".into(), run.into());
+                    m.insert("max_dv_planned".into(), dv.into());
+                }
+                v
+            }
             _ => json!({ "skipped": self.note }),
         }
     }
@@ -140,10 +156,37 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let as_json = args.iter().any(|a| a == "--json");
     let with_osqp = !args.iter().any(|a| a == "--no-osqp");
+    let work_budget = match args.iter().position(|a| a == "--work-budget") {
+        None => None,
+        Some(i) => {
+            let budget = args.get(i + 1).and_then(|v| v.parse::<u32>().ok());
+            let check = |b: u32| {
+                let mut c = Scenario::paper_drop("check", 1e-3).planner;
+                c.work_budget = b;
+                c.validate().map(|()| b).map_err(|e| e.to_string())
+            };
+            match budget.ok_or_else(|| "needs a whole number of work units".to_owned()) {
+                Ok(b) => match check(b) {
+                    Ok(b) => Some(b),
+                    Err(e) => {
+                        eprintln!("qp-peers: --work-budget {b}: {e}");
+                        std::process::exit(2);
+                    }
+                },
+                Err(e) => {
+                    eprintln!("qp-peers: --work-budget {e}");
+                    std::process::exit(2);
+                }
+            }
+        }
+    };
 
     let mut seqs = Vec::new();
     let mut report = Vec::new();
-    for sc in scenarios() {
+    for mut sc in scenarios() {
+        if let Some(b) = work_budget {
+            sc.planner.work_budget = b;
+        }
         let mut ticks = Vec::new();
         let ending = run(&sc, true, |t| ticks.push(t));
         // Tight Clarabel reference and default Clarabel, same problems.
@@ -153,23 +196,38 @@ fn main() {
             iters: vec![],
             max_dv: 0.0,
             note: None,
+            budgeted: None,
         };
         let mut clar = SolverStats {
             tick_us: vec![],
             iters: vec![],
             max_dv: 0.0,
             note: None,
+            budgeted: None,
         };
+        let (mut degraded, mut run_len, mut longest, mut dv_planned) = (0, 0, 0, 0.0f64);
         let mut worst_ref_status = None;
         for t in &ticks {
             let mut tick_refs = Vec::with_capacity(6);
             let mut clar_time = 0.0;
+            let planned = t.plan.status == softcatch_core::plan::PlanStatus::Planned;
+            if planned {
+                run_len = 0;
+            } else {
+                degraded += 1;
+                run_len += 1;
+                longest = longest.max(run_len);
+            }
             for (i, a) in t.axes.iter().enumerate() {
                 let tight = solve_axis(&a.config, &a.data(), Accuracy::Tight);
                 if tight.status != clarabel::solver::SolverStatus::Solved {
                     worst_ref_status = Some(format!("{:?}", tight.status));
                 }
-                ours.max_dv = ours.max_dv.max(max_dv(&a.solution, &tight.velocities));
+                let dv = max_dv(&a.solution, &tight.velocities);
+                ours.max_dv = ours.max_dv.max(dv);
+                if planned {
+                    dv_planned = dv_planned.max(dv);
+                }
                 ours.iters.push(f64::from(t.plan.axes[i].iterations));
                 let dflt = solve_axis(&a.config, &a.data(), Accuracy::Default);
                 clar_time += dflt.solve_time;
@@ -191,6 +249,9 @@ fn main() {
                 }
                 k += 1;
             });
+        }
+        if work_budget.is_some() {
+            ours.budgeted = Some((degraded, longest, dv_planned));
         }
         if let Some(s) = worst_ref_status {
             clar.note = Some(format!("tight reference not always Solved: {s}"));
@@ -258,6 +319,7 @@ fn main() {
     }
     let doc = json!({
         "sequences": out_seqs,
+        "work_budget": work_budget,
         "planner_bytes": size_of::<softcatch_core::plan::Planner<{ softcatch_benches::sequences::CAPACITY }>>(),
     });
     if as_json {
@@ -303,6 +365,16 @@ fn main() {
                     f("median_us") / ours_med
                 );
             }
+        }
+        let ours = &s["solvers"]["softcatch"];
+        if let Some(d) = ours.get("degraded_plans") {
+            println!(
+                "softcatch under a work budget of {}: {d} plans degraded, at most {} in a row; \
+                 max |Δv| over the planned ticks {:.2e}",
+                doc["work_budget"],
+                ours["longest_degraded_run"],
+                ours["max_dv_planned"].as_f64().unwrap_or(f64::NAN)
+            );
         }
     }
 }
