@@ -337,7 +337,9 @@ impl<'a> Recording<'a> {
             // A whole number in u32's range, 0 for the default.
             let work_budget = match budget {
                 0.0 => None,
-                b if b.fract() == 0.0 && (1.0..=f64::from(u32::MAX)).contains(&b) => Some(b as u32),
+                b if (1.0..=f64::from(u32::MAX)).contains(&b) && f64::from(b as u32) == b => {
+                    Some(b as u32)
+                }
                 _ => return Err(FormatError::Invalid("catch.work_budget")),
             };
             let len = w.count("catch.ticks", usize::MAX >> 12)?;
