@@ -687,6 +687,16 @@ fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// `s`'s solution of `data` is the optimum: it passes the dense KKT check and equals a fresh
+/// solve's to 1e-6 m/s.
+fn assert_optimum(label: &str, config: &AxisConfig, data: &AxisData<'_>, s: &AxisSolver<CAP>) {
+    check_kkt(label, config, data, s);
+    let mut fresh = solver(*config);
+    assert!(fresh.solve(data).status.is_solved(), "{label}: fresh solve");
+    let diff = max_abs_diff(s.solution(), fresh.solution());
+    assert!(diff <= 1e-6, "{label}: {diff:e} m/s from a fresh solve");
+}
+
 /// A lateral axis whose start must ramp at the rate bound, warm from a plan whose ramp went the
 /// other way (a tracker's estimate flipping between ticks): the polish pins the new ramp in a
 /// few rounds, where one stage per round ran out of rounds (9) and left it to ADMM (25
@@ -737,11 +747,7 @@ fn a_rate_ramp_at_the_start_is_pinned_in_a_few_polish_rounds() {
     s.shift(1);
     let info = *s.solve(&next);
     assert!(info.status.is_solved(), "{info:?}");
-    check_kkt("ramp flipped, warm", &config, &next, &s);
-    let mut fresh = solver(config);
-    assert!(fresh.solve(&next).status.is_solved());
-    let dv = max_abs_diff(s.solution(), fresh.solution());
-    assert!(dv <= 1e-6, "warm and fresh differ by {dv:e} m/s");
+    assert_optimum("ramp flipped, warm", &config, &next, &s);
     assert!(
         info.polish_attempts <= 4 && info.iterations == 0,
         "the flipped ramp: {info:?}"
@@ -784,11 +790,7 @@ fn a_ramp_onto_the_velocity_bound_is_found_by_the_polish_under_noise() {
         }
         let info = *s.solve(&data);
         assert!(info.status.is_solved(), "tick {tick}: {info:?}");
-        check_kkt(&format!("tick {tick}"), &config, &data, &s);
-        let mut fresh = solver(config);
-        assert!(fresh.solve(&data).status.is_solved());
-        let diff = max_abs_diff(s.solution(), fresh.solution());
-        assert!(diff <= 1e-6, "tick {tick}: {diff:e} m/s from a fresh solve");
+        assert_optimum(&format!("tick {tick}"), &config, &data, &s);
         if tick > 0 {
             rounds += info.polish_attempts;
             iterations += info.iterations;
@@ -860,13 +862,11 @@ fn a_kept_tail_is_the_optimum_of_the_new_problem() {
         s.set_tail(true);
         let info = *s.solve(&data);
         assert!(info.status.is_solved(), "case {case}: {info:?}");
-        check_kkt(&format!("case {case}"), &config, &data, &s);
-        let mut fresh = solver(config);
-        assert!(fresh.solve(&data).status.is_solved());
-        let diff = max_abs_diff(s.solution(), fresh.solution());
-        assert!(
-            diff <= 1e-6,
-            "case {case} (T {t}, off {off:e}, {info:?}): {diff:e} m/s from a fresh solve"
+        assert_optimum(
+            &format!("case {case} (T {t}, off {off:e}, {info:?})"),
+            &config,
+            &data,
+            &s,
         );
         if info.work == 0 {
             kept += 1;
@@ -929,11 +929,7 @@ fn a_kept_tail_is_the_optimum_of_the_new_problem() {
         let label = format!("v_max {velocity_max}, off ({dp:e}, {dv:e})");
         assert!(info.status.is_solved(), "{label}: {info:?}");
         assert_eq!(info.work == 0, keep, "{label}: {info:?}");
-        check_kkt(&label, &config, &data, &s);
-        let mut fresh = solver(config);
-        assert!(fresh.solve(&data).status.is_solved());
-        let diff = max_abs_diff(s.solution(), fresh.solution());
-        assert!(diff <= 1e-6, "{label}: {diff:e} m/s from a fresh solve");
+        assert_optimum(&label, &config, &data, &s);
     }
 
     // The zero problem: no reference, at rest.
@@ -1008,11 +1004,7 @@ fn a_polish_stopped_by_the_budget_goes_on_from_its_working_set() {
             let label = format!("{drop} m, budget {budget}, tick {tick}");
             assert!(info.work <= budget, "{label}: {info:?}");
             if info.status.is_solved() {
-                check_kkt(&label, &config, &data, &s);
-                let mut fresh = solver(config);
-                assert!(fresh.solve(&data).status.is_solved());
-                let diff = max_abs_diff(s.solution(), fresh.solution());
-                assert!(diff <= 1e-6, "{label}: {diff:e} m/s from a fresh solve");
+                assert_optimum(&label, &config, &data, &s);
                 solved_at = Some(tick);
                 break;
             }
