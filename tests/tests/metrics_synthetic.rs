@@ -287,11 +287,21 @@ fn run_status_gives_the_safety_stop_and_the_ball_on_the_plate() {
     let dropped = compute(&samples, MASS, RunStatus::BallOnFloor, &config).unwrap();
     assert_eq!(dropped.safety_stop, None);
     assert!(!dropped.ball_on_plate);
+    // Out of contact over the last 20 ms: gone. Losing contact on single samples, the last
+    // one among them (a penalty contact's chatter): still on the plate.
+    let n = samples.len();
     let mut gone = samples.clone();
-    if let Some(s) = gone.last_mut() {
+    gone[n - 21..]
+        .iter_mut()
+        .for_each(|s| s.ball_in_contact = false);
+    assert!(!metrics(&gone).ball_on_plate);
+    let mut chatter = samples.clone();
+    for s in chatter[n - 30..].iter_mut().rev().step_by(3) {
         s.ball_in_contact = false;
     }
-    assert!(!metrics(&gone).ball_on_plate);
+    assert!(!chatter[n - 1].ball_in_contact);
+    assert!(metrics(&chatter).ball_on_plate);
+    assert!(metrics(&samples).ball_on_plate);
 }
 
 #[test]
@@ -351,7 +361,7 @@ fn bad_input_errors_name_the_field() {
 
     assert_eq!(err(&good, 0.0, &config).field(), "ball_mass");
     assert_eq!(err(&good, f64::NAN, &config).field(), "ball_mass");
-    let bad_configs: [(&str, MetricsConfig); 7] = [
+    let bad_configs: [(&str, MetricsConfig); 8] = [
         (
             "smoothing_samples",
             MetricsConfig {
@@ -398,6 +408,13 @@ fn bad_input_errors_name_the_field() {
             "steady_hold",
             MetricsConfig {
                 steady_hold: 0.0,
+                ..config
+            },
+        ),
+        (
+            "end_window",
+            MetricsConfig {
+                end_window: -0.01,
                 ..config
             },
         ),
