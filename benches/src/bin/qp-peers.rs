@@ -25,6 +25,7 @@ use std::process::Command;
 use serde_json::{Value, json};
 use softcatch_benches::Summary;
 use softcatch_benches::clarabel_ref::{Accuracy, solve_axis};
+use softcatch_benches::replay::work_budget_arg;
 use softcatch_benches::sequences::{EstimateNoise, Scenario, TickRecord, run};
 
 struct SolverStats {
@@ -158,27 +159,13 @@ fn main() {
     let with_osqp = !args.iter().any(|a| a == "--no-osqp");
     let work_budget = match args.iter().position(|a| a == "--work-budget") {
         None => None,
-        Some(i) => {
-            let budget = args.get(i + 1).and_then(|v| v.parse::<u32>().ok());
-            let check = |b: u32| {
-                let mut c = Scenario::paper_drop("check", 1e-3).planner;
-                c.work_budget = b;
-                c.validate().map(|()| b).map_err(|e| e.to_string())
-            };
-            match budget.ok_or_else(|| "needs a whole number of work units".to_owned()) {
-                Ok(b) => match check(b) {
-                    Ok(b) => Some(b),
-                    Err(e) => {
-                        eprintln!("qp-peers: --work-budget {b}: {e}");
-                        std::process::exit(2);
-                    }
-                },
-                Err(e) => {
-                    eprintln!("qp-peers: --work-budget {e}");
-                    std::process::exit(2);
-                }
+        Some(i) => match work_budget_arg(args.get(i + 1)) {
+            Ok(b) => Some(b),
+            Err(e) => {
+                eprintln!("qp-peers: {e}");
+                std::process::exit(2);
             }
-        }
+        },
     };
 
     let mut seqs = Vec::new();

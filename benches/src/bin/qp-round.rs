@@ -19,6 +19,7 @@
 
 use std::time::Instant;
 
+use softcatch_benches::replay::work_budget_arg;
 use softcatch_benches::sequences::{CAPACITY, EstimateNoise, Scenario, TickRecord, run};
 use softcatch_benches::{AXIS_NAMES, Summary};
 use softcatch_core::qp::{AxisSolver, Settings};
@@ -29,10 +30,10 @@ fn main() {
     let mut scenario = Scenario::paper_drop("drop_1ms", 1e-3);
     scenario.planner.settings.warm_check = !args.iter().any(|a| a == "--no-warm-check");
     if let Some(i) = args.iter().position(|a| a == "--work-budget") {
-        match args.get(i + 1).and_then(|v| v.parse().ok()) {
-            Some(b) => scenario.planner.work_budget = b,
-            None => {
-                eprintln!("qp-round: --work-budget needs a whole number of work units");
+        match work_budget_arg(args.get(i + 1)) {
+            Ok(b) => scenario.planner.work_budget = b,
+            Err(e) => {
+                eprintln!("qp-round: {e}");
                 std::process::exit(2);
             }
         }

@@ -1004,16 +1004,12 @@ impl<const N: usize> AxisState<N> {
             // Chains the shift and the new state made inconsistent.
             self.repair_chains(data.velocity, t, ws);
         }
-        self.polish_rounds(data, ws)
-    }
-
-    /// The polish rounds from the working set in `ws.modes`. Where the work budget stops them
-    /// unfinished, the working set they would go on from is carried to the next solve; where
-    /// they spend their rounds, ADMM goes on instead (those rounds were not settling).
-    fn polish_rounds(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> RoundsEnd {
-        let end = self.polish_rounds_inner(data, ws);
+        // Where the work budget stops the rounds unfinished, the working set they would go on
+        // from is carried to the next solve; where they spend their rounds, ADMM goes on
+        // instead (those rounds were not settling).
+        let end = self.polish_rounds(data, ws);
         if matches!(end, RoundsEnd::OutOfBudget { .. }) {
-            for k in 0..self.horizon {
+            for k in 0..t {
                 self.strong[k] = (self.strong[k] & STRONG_BITS) | (ws.modes[k] << 4);
             }
             self.carried = true;
@@ -1021,7 +1017,8 @@ impl<const N: usize> AxisState<N> {
         end
     }
 
-    fn polish_rounds_inner(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> RoundsEnd {
+    /// The polish rounds from the working set in `ws.modes`.
+    fn polish_rounds(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> RoundsEnd {
         let mut solved = false;
         // From a cold start's guess (the bound-respecting rollout) the rounds rarely settle,
         // and where a work budget is tight they are better spent on ADMM.
