@@ -244,12 +244,6 @@ impl<const N: usize> AxisState<N> {
         self.rho_at(c, k) * (s - fclamp(s, self.lo[c], self.hi[c]))
     }
 
-    /// Sets row `c` of stage `k` to slack `z` and multiplier `y` (s = z + y/ρ).
-    #[inline(always)]
-    fn set_row(&mut self, c: usize, k: usize, z: f64, y: f64) {
-        self.s[c][k] = z + y / self.rho_at(c, k);
-    }
-
     /// Keeps row (c, k)'s z and y when its ρ is divided by `ratio` (old ρ / new ρ):
     /// s − Π(s) = y/ρ scales by it.
     #[inline(always)]
@@ -351,17 +345,19 @@ impl<const N: usize> AxisState<N> {
                 continue;
             }
             let tol = 1e-9 * old_hi[c];
+            let (old_lo, old_hi) = (old_lo[c], old_hi[c]);
+            // z = Π_old(s) is within `tol` of an old bound exactly when s is.
+            let (top, bottom) = (old_hi - tol, old_lo + tol);
+            let (lo, hi) = (self.lo[c], self.hi[c]);
+            let mut outside = false;
             for k in 0..self.horizon {
                 let s = self.s[c][k];
-                let z = s.clamp(old_lo[c], old_hi[c]);
-                let moved = if z >= old_hi[c] - tol {
-                    self.hi[c]
-                } else if z <= old_lo[c] + tol {
-                    self.lo[c]
+                let (z, moved) = if s >= top {
+                    (fmin(s, old_hi), hi)
+                } else if s <= bottom {
+                    (fmax(s, old_lo), lo)
                 } else {
-                    if s < self.lo[c] || s > self.hi[c] {
-                        self.exact = false;
-                    }
+                    outside |= (s < lo) | (s > hi);
                     continue;
                 };
                 self.exact = false;
@@ -370,6 +366,9 @@ impl<const N: usize> AxisState<N> {
                 if c == VELOCITY {
                     self.x[k] = moved;
                 }
+            }
+            if outside {
+                self.exact = false;
             }
         }
         Ok(())
@@ -518,8 +517,7 @@ impl<const N: usize> AxisState<N> {
                         let t = self.horizon;
                         self.x[..t].copy_from_slice(&ws.kappa[..t]);
                     }
-                    self.project(data);
-                    let res = self.residuals(data);
+                    let res = self.project_residuals(data, ws);
                     self.finish(data, Status::MaxIterations, res);
                     return &self.info;
                 }
@@ -574,8 +572,7 @@ impl<const N: usize> AxisState<N> {
                 return &self.info;
             }
             if track_dy && self.primal_infeasible(data, ws) {
-                self.project(data);
-                let res = self.residuals(data);
+                let res = self.project_residuals(data, ws);
                 self.finish(data, Status::PrimalInfeasible, res);
                 return &self.info;
             }
@@ -585,8 +582,7 @@ impl<const N: usize> AxisState<N> {
             }
         }
         self.info.iterations = iter;
-        self.project(data);
-        let res = self.residuals(data);
+        let res = self.project_residuals(data, ws);
         self.finish(data, Status::MaxIterations, res);
         &self.info
     }
@@ -804,7 +800,6 @@ impl<const N: usize> AxisState<N> {
     /// Primal and dual residuals of the current iterate (`check_termination`).
     fn residuals(&mut self, data: &AxisData<'_>) -> Residuals {
         let t = self.horizon;
-        let w = self.config.weights;
         let dt = self.config.dt;
         let mut prim = [0.0_f64; CLASSES];
         let mut ax_norm = [0.0_f64; CLASSES];
@@ -822,22 +817,46 @@ impl<const N: usize> AxisState<N> {
                 z_norm[c] = fmax(z_norm[c], z.abs());
             }
         }
-        // Dual: ∇f(x) + Aᵀy, by suffix sums over the position rows.
+        self.residuals_from(data, p, prim, ax_norm, z_norm, |k| {
+            (
+                self.y_at(RATE, k),
+                self.y_at(VELOCITY, k),
+                self.y_at(POSITION, k),
+            )
+        })
+    }
+
+    /// The residuals from the forward sweep's primal residuals and norms per class, with
+    /// `p_end` = p_T, the dual residual ∇f(x) + Aᵀy by suffix sums over the position rows;
+    /// `y(k)` gives stage k's multipliers (rate, velocity, position).
+    fn residuals_from(
+        &self,
+        data: &AxisData<'_>,
+        p_end: f64,
+        prim: [f64; CLASSES],
+        ax_norm: [f64; CLASSES],
+        z_norm: [f64; CLASSES],
+        y: impl Fn(usize) -> (f64, f64, f64),
+    ) -> Residuals {
+        let t = self.horizon;
+        let w = self.config.weights;
+        let dt = self.config.dt;
         let c_p = w.beta - w.gamma;
         let (mut s_px, mut s_q, mut s_y) = (0.0, 0.0, 0.0);
         let (mut dual, mut px_norm, mut q_norm, mut aty_norm) =
             (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
         // p holds p_T now; the sweep walks it back.
+        let mut p = p_end;
         let mut y_rate_next = 0.0;
         for k in (0..t).rev() {
             // p currently holds p_{k+1}.
+            let (y_rate, y_velocity, y_position) = y(k);
             s_px += c_p * (p - data.position);
             s_q += c_p * data.position - w.beta * data.object_position[k];
-            s_y += self.y_at(POSITION, k);
+            s_y += y_position;
             let px = w.alpha * self.x[k] + dt * s_px;
             let q = -w.alpha * data.object_velocity[k] + dt * s_q;
-            let y_rate = self.y_at(RATE, k);
-            let aty = y_rate - y_rate_next + self.y_at(VELOCITY, k) + dt * s_y;
+            let aty = y_rate - y_rate_next + y_velocity + dt * s_y;
             y_rate_next = y_rate;
             dual = fmax(dual, (px + q + aty).abs());
             px_norm = fmax(px_norm, px.abs());
@@ -866,9 +885,6 @@ impl<const N: usize> AxisState<N> {
         }
     }
 
-    /// OSQP's primal infeasibility certificate on δy (kept in `scratch` by the last
-    /// iteration): ‖Aᵀδy‖∞ ≤ ε‖δy‖∞ and uᵀδy₊ + lᵀδy₋ < −ε‖δy‖∞, bounds shifted by the
-    /// constant parts of the rows (v_now in the first rate row, p_now in the position rows).
     fn primal_infeasible(&self, data: &AxisData<'_>, ws: &Workspace<N>) -> bool {
         let t = self.horizon;
         let dt = self.config.dt;
@@ -1553,30 +1569,55 @@ impl<const N: usize> AxisState<N> {
         self.info.objective = 0.5 * cost;
     }
 
-    /// Makes the iterate executable: a rollout that keeps every rate and velocity bound
-    /// (velocity where the rate bound allows reaching it), following x as closely as they
-    /// permit. Position bounds are not enforced; their violation shows in `prim_res`.
-    fn project(&mut self, data: &AxisData<'_>) {
+    /// Makes the iterate executable and returns its residuals: a rollout that keeps every rate
+    /// and velocity bound (velocity where the rate bound allows reaching it), following x as
+    /// closely as they permit, with z put on its constraint values and y kept, so that the
+    /// residuals describe the rollout. Position bounds are not enforced; their violation shows
+    /// in `prim`. One forward sweep (the rollout, its rows and the primal residual) and one
+    /// backward sweep (the dual residual, from the multipliers the forward one left in
+    /// `ws.scratch`) instead of [`Self::residuals`]' two after a separate rollout.
+    fn project_residuals(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> Residuals {
         let t = self.horizon;
-        let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
-        let mut vprev = data.velocity;
+        let dt = self.config.dt;
+        let (lo, hi) = (self.lo, self.hi);
+        let (da, vmax) = (hi[RATE], hi[VELOCITY]);
+        let mut prim = [0.0_f64; CLASSES];
+        let mut ax_norm = [0.0_f64; CLASSES];
+        let mut z_norm = [0.0_f64; CLASSES];
+        let (mut vprev, mut p) = (data.velocity, data.position);
         for k in 0..t {
             let v = fclamp(fclamp(self.x[k], -vmax, vmax), vprev - da, vprev + da);
             self.x[k] = v;
-            vprev = v;
-        }
-        // Put z on the projected constraint values so the residuals describe the rollout.
-        let (mut vprev, mut p) = (data.velocity, data.position);
-        for k in 0..t {
-            let v = self.x[k];
-            p += self.config.dt * v;
+            p += dt * v;
             let vals = [v - vprev, v, p];
             vprev = v;
             for c in 0..CLASSES {
-                let y = self.y_at(c, k);
-                self.set_row(c, k, fclamp(vals[c], self.lo[c], self.hi[c]), y);
+                let old = self.s[c][k];
+                let on_values = fclamp(vals[c], lo[c], hi[c]);
+                let z = if old >= lo[c] && old <= hi[c] {
+                    // y = 0 (most rows): s on the constraint value.
+                    self.s[c][k] = on_values;
+                    ws.scratch[c][k] = 0.0;
+                    on_values
+                } else {
+                    let rho = self.rho_at(c, k);
+                    let y = rho * (old - fclamp(old, lo[c], hi[c]));
+                    let s = on_values + y / rho;
+                    self.s[c][k] = s;
+                    // (z, y) as the stored row gives them back.
+                    let z = fclamp(s, lo[c], hi[c]);
+                    ws.scratch[c][k] = rho * (s - z);
+                    z
+                };
+                prim[c] = fmax(prim[c], (vals[c] - z).abs());
+                ax_norm[c] = fmax(ax_norm[c], vals[c].abs());
+                z_norm[c] = fmax(z_norm[c], z.abs());
             }
         }
+        let [y_rate, y_velocity, y_position] = &ws.scratch;
+        self.residuals_from(data, p, prim, ax_norm, z_norm, |k| {
+            (y_rate[k], y_velocity[k], y_position[k])
+        })
     }
 }
 
@@ -1585,6 +1626,12 @@ impl<const N: usize> AxisState<N> {
 #[inline(always)]
 fn fmax(m: f64, x: f64) -> f64 {
     if x > m { x } else { m }
+}
+
+/// min(m, x) for `m` never NaN, the counterpart of [`fmax`].
+#[inline(always)]
+fn fmin(m: f64, x: f64) -> f64 {
+    if x < m { x } else { m }
 }
 
 /// `x` clamped to [lo, hi], lo ≤ hi (validated bounds), NaN kept: `f64::clamp` without its
