@@ -73,13 +73,17 @@ pub struct PlannerConfig {
     /// Object radius, m (centre to lowest point). Default 0.0475 (the paper's ball).
     pub object_radius: f64,
     /// Work one plan may spend on its six axis solves together, in the iteration equivalents
-    /// of [`Settings::work_budget`] (an ADMM iteration or check 1, a polish round 2). Each
-    /// axis in turn may use what the axes before it left, less one polish round (2) for each
-    /// axis after it, and never more than `settings.work_budget`; so a plan's solves cost at
-    /// most this many units, whatever the data. An axis that runs out ends with
-    /// [`crate::qp::Status::MaxIterations`], the plan is [`PlanStatus::Degraded`] and the
-    /// next plan continues from the shifted iterate (see the module docs). At least
-    /// 2·[`AXES`] = 12. Default `u32::MAX` (no shared bound).
+    /// of [`Settings::work_budget`] (an ADMM iteration or check 1, a polish round 2). Before
+    /// the solves, the budget is granted: from 2·[`AXES`] = 12 on, one polish round (2) to
+    /// each axis; below, all but one round to the vertical axis (the catch's), and the round
+    /// left to the other axis that has waited longest for work (the solve order breaking
+    /// ties), so each of them gets it at least once in five plans. Each axis in turn may then
+    /// use what the axes before it left, less the grants of the axes after it, and never more
+    /// than `settings.work_budget`; so a plan's solves cost at most this many units, whatever
+    /// the data. An axis that runs out ends with [`crate::qp::Status::MaxIterations`] (one
+    /// left without a unit keeps its shifted plan, made bound-respecting: O(T) light work),
+    /// the plan is [`PlanStatus::Degraded`] and the next plan continues from the shifted
+    /// iterate (see the module docs). At least 4. Default `u32::MAX` (no shared bound).
     pub work_budget: u32,
     /// Solver settings shared by the six axes.
     pub settings: Settings,
@@ -136,8 +140,15 @@ impl AxisBoundsHook for () {
 /// Work units of one polish round ([`Settings::work_budget`]).
 const POLISH_ROUND_WORK: u32 = 2;
 
-/// Smallest [`PlannerConfig::work_budget`]: one polish round per axis.
-const MIN_WORK_BUDGET: u32 = POLISH_ROUND_WORK * AXES as u32;
+/// Smallest [`PlannerConfig::work_budget`]: the vertical axis's polish round and one more,
+/// so that every axis gets work within a bounded number of plans.
+const MIN_WORK_BUDGET: u32 = 2 * POLISH_ROUND_WORK;
+
+/// The axis whose plan is the catch's: granted work first ([`PlannerConfig::work_budget`]).
+const VERTICAL: usize = 2;
+
+/// The smallest [`PlannerConfig::work_budget`] that grants every axis a polish round.
+const FULL_GRANTS: u32 = POLISH_ROUND_WORK * AXES as u32;
 
 impl PlannerConfig {
     /// The QP configuration of axis `i` (0–5).
@@ -311,6 +322,9 @@ pub struct Planner<const N: usize> {
     /// Set by [`Planner::prime_with`]: the next plan's warm start is that plan shifted by the
     /// time since its object's epoch, not since the last plan.
     primed: bool,
+    /// Per axis, the plans in a row it was left unsolved without a polish round's share of
+    /// the work budget ([`PlannerConfig::work_budget`]).
+    waited: [u8; AXES],
     plan: Plan,
 }
 
@@ -342,6 +356,7 @@ impl<const N: usize> Planner<N> {
             last_time: None,
             last_object: None,
             primed: false,
+            waited: [0; AXES],
             plan: Plan::default(),
         })
     }
@@ -391,6 +406,7 @@ impl<const N: usize> Planner<N> {
         self.last_time = None;
         self.last_object = None;
         self.primed = false;
+        self.waited = [0; AXES];
         for s in &mut self.solvers {
             s.cold_start();
         }
@@ -558,6 +574,7 @@ impl<const N: usize> Planner<N> {
         ];
         let mut all_solved = true;
         let mut work_left = cfg.work_budget;
+        let grants = self.grants(cfg.work_budget);
         let initial = measured.map(|m| m.1);
         for (n, &i) in SOLVE_ORDER.iter().enumerate() {
             if let Some((v, a)) = {
@@ -568,8 +585,8 @@ impl<const N: usize> Planner<N> {
                 let _ = self.solvers[i].set_rate_limits(v, a);
             }
             let solver = &mut self.solvers[i];
-            // What the axes before left, less one polish round for each axis after this one.
-            let reserved = POLISH_ROUND_WORK * (AXES - 1 - n) as u32;
+            // What the axes before left, less the grants of the axes after this one.
+            let reserved: u32 = SOLVE_ORDER[n + 1..].iter().map(|&j| grants[j]).sum();
             let share = work_left
                 .saturating_sub(reserved)
                 .min(cfg.settings.work_budget);
@@ -602,6 +619,11 @@ impl<const N: usize> Planner<N> {
             let info = *solver.solve(&data, &mut self.workspace);
             work_left = work_left.saturating_sub(info.work);
             all_solved &= info.status.is_solved();
+            self.waited[i] = if share < POLISH_ROUND_WORK && !info.status.is_solved() {
+                self.waited[i].saturating_add(1)
+            } else {
+                0
+            };
             self.plan.axes[i] = info;
             self.plan.velocity[i] = solver.solution().first().copied().unwrap_or(0.0);
         }
@@ -614,6 +636,34 @@ impl<const N: usize> Planner<N> {
         };
         self.plan.catching_point = self.catching_point(now, pose, object, since, t);
         &self.plan
+    }
+
+    /// The work of `budget` granted to each axis (module docs of
+    /// [`PlannerConfig::work_budget`]): a polish round each from [`FULL_GRANTS`] on; below, all
+    /// but one round to the vertical axis and that round to the other axis that has waited
+    /// longest (ties in solve order).
+    fn grants(&self, budget: u32) -> [u32; AXES] {
+        // Sorted by (not vertical, longest wait, solve order).
+        let mut order: [(bool, u8, usize, usize); AXES] = core::array::from_fn(|n| {
+            let i = SOLVE_ORDER[n];
+            (i != VERTICAL, u8::MAX - self.waited[i], n, i)
+        });
+        order.sort_unstable();
+        let mut grants = [0; AXES];
+        let mut left = budget;
+        for (.., i) in order {
+            let grant = if i == VERTICAL && budget < FULL_GRANTS {
+                budget.saturating_sub(POLISH_ROUND_WORK)
+            } else {
+                POLISH_ROUND_WORK
+            };
+            if left < grant {
+                break;
+            }
+            grants[i] = grant;
+            left -= grant;
+        }
+        grants
     }
 
     fn check_inputs(

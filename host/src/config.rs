@@ -19,7 +19,7 @@
 //! [planner]
 //! dt = 0.004                      # s, a whole number of controller periods
 //! velocity_max = 1.7              # m/s, a cap on the bounds the joint limits give
-//! work_budget = 30                # a plan's solves together, in iteration equivalents
+//! work_budget = 30                # a plan's solves together, in iteration equivalents (at least 4)
 //!
 //! [controller]
 //! damping = "double-diagonalisation"   # or "element-wise" (the paper's)
@@ -883,7 +883,7 @@ mod tests {
             base.planner.work_budget
         );
         // Below one polish round per axis, and not a whole number.
-        for bad in ["work_budget = 11", "work_budget = -1", "work_budget = 12.5"] {
+        for bad in ["work_budget = 3", "work_budget = -1", "work_budget = 12.5"] {
             let e = parse(&format!("[planner]\n{bad}\n"), "t.toml", base)
                 .unwrap_err()
                 .to_string();

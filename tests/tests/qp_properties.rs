@@ -550,9 +550,9 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
             }
         }
     }
-    // Less than one polish round per axis is refused, naming the field.
+    // Less than two polish rounds (the vertical axis's and one more) is refused, naming the field.
     let e = Planner::<CAP>::new(PlannerConfig {
-        work_budget: 11,
+        work_budget: 3,
         ..budgeted
     })
     .map(|_| ())
@@ -1030,5 +1030,200 @@ fn a_polish_stopped_by_the_budget_goes_on_from_its_working_set() {
             tick <= 40,
             "{drop} m, budget {budget}: solved at tick {tick}"
         );
+    }
+}
+
+/// `v`, started from `v_prev`, within the rate and velocity bounds `lo`, `hi` (rows 0, 1).
+fn assert_bound_respecting(label: &str, v_prev: f64, v: &[f64], lo: [f64; 3], hi: [f64; 3]) {
+    let mut before = v_prev;
+    for (k, &u) in v.iter().enumerate() {
+        let step = u - before;
+        assert!(
+            step >= lo[0] - 1e-12 && step <= hi[0] + 1e-12,
+            "{label}: stage {k}"
+        );
+        assert!(
+            u >= lo[1] - 1e-12 && u <= hi[1] + 1e-12,
+            "{label}: stage {k}"
+        );
+        before = u;
+    }
+}
+
+/// The data of a fall `(object velocities, lowest points)` from the state (p, v).
+fn axis_data(fall: &(Vec<f64>, Vec<f64>), position: f64, velocity: f64) -> AxisData<'_> {
+    AxisData {
+        position,
+        velocity,
+        object_velocity: &fall.0,
+        object_position: &fall.1,
+    }
+}
+
+/// A solve given no work (`set_work_budget(0)`) keeps its warm start, made bound-respecting,
+/// reports that nothing was solved, and changes nothing about how the next solve starts: a
+/// cold solver left without work first solves later exactly as one that starts then, and a
+/// receding-horizon solve whose ticks are left without work at random (seeded) still reaches
+/// a fresh solve's optimum, with every tick within its bounds.
+#[test]
+fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
+    let dt = 1e-3;
+    let config = z_axis(dt);
+    let (lo, hi) = config.bounds();
+    let drop = 0.27;
+    let ball = Ballistic::free_fall(Vector3::new(0.45, 0.0, 0.5 + drop + 0.0475)).unwrap();
+    let t0 = ((2.0 * (drop + 0.5 - 0.15) / 9.81f64).sqrt() / dt) as usize;
+
+    // Cold and left without work, then solved: as a solver that starts at the second tick.
+    let (f0, f1) = (fall(&ball, 0, t0, dt), fall(&ball, 1, t0 - 1, dt));
+    let mut idle_first = solver(config);
+    idle_first.set_work_budget(0);
+    let info = *idle_first.solve(&axis_data(&f0, 0.5, 0.0));
+    assert_eq!(info.status, Status::MaxIterations);
+    assert_eq!(info.work, 0);
+    assert!(info.dual_res.is_infinite(), "{info:?}");
+    assert!(
+        info.prim_res.is_finite() && info.objective.is_finite(),
+        "{info:?}"
+    );
+    assert_bound_respecting("cold, no work", 0.0, idle_first.solution(), lo, hi);
+    let v0 = idle_first.solution()[0];
+    let (p1, v1) = (0.5 + dt * v0, v0);
+    idle_first.set_work_budget(8);
+    idle_first.shift(1);
+    let mut late = solver(config);
+    late.set_work_budget(8);
+    let a = *idle_first.solve(&axis_data(&f1, p1, v1));
+    let b = *late.solve(&axis_data(&f1, p1, v1));
+    assert_eq!(a, b);
+    assert_eq!(idle_first.solution(), late.solution());
+
+    // A receding horizon with ticks left without work at random.
+    for seed in 0..4 {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut s = solver(config);
+        let (mut position, mut velocity) = (0.5, 0.0);
+        let mut solved_at = None;
+        for tick in 0..80 {
+            let f = fall(&ball, tick, t0 - tick, dt);
+            let data = axis_data(&f, position, velocity);
+            if tick > 0 {
+                s.shift(1);
+            }
+            let idle = rng.random_bool(0.4);
+            s.set_work_budget(if idle { 0 } else { 8 });
+            let info = *s.solve(&data);
+            let label = format!("seed {seed}, tick {tick}");
+            assert_bound_respecting(&label, velocity, s.solution(), lo, hi);
+            if idle {
+                // Only the tail certificate's O(1) keep is open to a solve without work.
+                assert_eq!(info.work, 0, "{label}");
+                assert!(
+                    info.status == Status::MaxIterations
+                        || info.polish == PolishStatus::NotAttempted,
+                    "{label}: {info:?}"
+                );
+            }
+            if info.status.is_solved() {
+                assert_optimum(&label, &config, &data, &s);
+                solved_at.get_or_insert(tick);
+            }
+            (position, velocity) = (position + dt * s.solution()[0], s.solution()[0]);
+        }
+        let tick = solved_at.unwrap_or_else(|| panic!("seed {seed}: never solved"));
+        println!("seed {seed}: first solved at tick {tick}");
+        assert!(tick <= 60, "seed {seed}: first solved at tick {tick}");
+    }
+}
+
+/// A planner whose work budget is below one polish round per axis (1 ms steps, T ≈ 400, every
+/// axis away from its optimum: a lateral offset, a tilted plate): no plan spends more than the
+/// budget, no axis that is not solved goes more than four plans in a row without work, every
+/// plan's command respects the rate bounds, an axis reported solved has the unbudgeted
+/// planner's plan for the same inputs, and every axis gets solved. (The rotations here never
+/// reach their plans exactly, so they need work in every plan, and at budget 4 the plan as a
+/// whole is never Planned: one round a plan is shared by five axes.)
+#[test]
+#[allow(clippy::needless_range_loop)] // axis index into parallel arrays
+fn a_budget_below_a_round_per_axis_grants_every_axis_work_in_turn() {
+    let free = PlannerConfig {
+        dt: 1e-3,
+        ..PlannerConfig::default()
+    };
+    let ball = Ballistic::free_fall(Vector3::new(0.47, -0.03, 0.5 + 0.27 + 0.0475)).unwrap();
+    let tilt = UnitQuaternion::from_euler_angles(0.05, -0.04, 0.03);
+    for budget in [4, 6, 8, 10] {
+        let budgeted = PlannerConfig {
+            work_budget: budget,
+            ..free
+        };
+        let mut b = Box::new(Planner::<CAP>::new(budgeted).unwrap());
+        let mut f = Box::new(Planner::<CAP>::new(free).unwrap());
+        b.reset(UnitQuaternion::identity());
+        f.reset(UnitQuaternion::identity());
+        let mut pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), tilt);
+        let mut twist = Twist::default();
+        let mut waited = [0; 6];
+        let mut solved_at = [None; 6];
+        for k in 0..200 {
+            let now = k as f64 * free.dt;
+            let plan = *b.plan(now, &pose, &twist, &ball, 0.0);
+            let reference = *f.plan(now, &pose, &twist, &ball, 0.0);
+            let label = format!("budget {budget}, plan {k}");
+            let work: u32 = plan.axes.iter().map(|a| a.work).sum();
+            assert!(work <= budget, "{label}: {work}");
+            for i in 0..6 {
+                let info = plan.axes[i];
+                if info.work == 0 && !info.status.is_solved() {
+                    waited[i] += 1;
+                    assert!(waited[i] <= 4, "{label}: axis {i} waited {}", waited[i]);
+                } else {
+                    waited[i] = 0;
+                }
+                if info.status.is_solved() {
+                    let d = (plan.velocity[i] - reference.velocity[i]).abs();
+                    assert!(
+                        d <= 1e-6,
+                        "{label}: axis {i} {d:e} from the unbudgeted plan"
+                    );
+                }
+                let current = if i < 3 {
+                    twist.linear[i]
+                } else {
+                    twist.angular[i - 3]
+                };
+                let a = b.solver(i).unwrap().config().limits.acceleration_max;
+                assert!(
+                    (plan.velocity[i] - current).abs() <= a * free.dt + 1e-12,
+                    "{label}: axis {i}"
+                );
+            }
+            for (at, info) in solved_at.iter_mut().zip(&plan.axes) {
+                if info.status.is_solved() {
+                    at.get_or_insert(k);
+                }
+            }
+            // Execute the command for one step.
+            let v = Vector3::new(plan.velocity[0], plan.velocity[1], plan.velocity[2]);
+            let w = Vector3::new(plan.velocity[3], plan.velocity[4], plan.velocity[5]);
+            pose.position += v * free.dt;
+            pose.orientation = UnitQuaternion::from_scaled_axis(w * free.dt) * pose.orientation;
+            twist = Twist {
+                linear: v,
+                angular: w,
+            };
+        }
+        println!("budget {budget}: each axis first solved at plan {solved_at:?}");
+        for (i, k) in solved_at.iter().enumerate() {
+            let k = k.unwrap_or_else(|| panic!("budget {budget}: axis {i} never solved"));
+            // Measured: the other axes by plan 9 at every budget (each needs two rounds from
+            // cold, and gets one in five plans); the vertical one, cold, at plans 116, 76, 56
+            // and 55 with one, two, three and four rounds a plan (budgets 4 to 10).
+            let bound = if i == 2 { 150 } else { 20 };
+            assert!(
+                k <= bound,
+                "budget {budget}: axis {i} first solved at plan {k}"
+            );
+        }
     }
 }

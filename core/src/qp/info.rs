@@ -56,7 +56,8 @@ pub struct Info {
     /// Primal residual ‖Ax − z‖∞ of the returned solution (constraint violation for a polished
     /// or projected one).
     pub prim_res: f64,
-    /// Dual residual ‖Px + q + Aᵀy‖∞ of the returned solution.
+    /// Dual residual ‖Px + q + Aᵀy‖∞ of the returned solution; ∞ (not evaluated) for a solve
+    /// without work ([`super::AxisState::set_work_budget`] 0).
     pub dual_res: f64,
     /// ρ refactorisations done in this solve.
     pub rho_updates: u32,

@@ -152,6 +152,8 @@ pub struct AxisState<const N: usize> {
     /// corrected active set) is kept per stage in `strong`'s high nibble: the resumed solve's
     /// polish goes on from it instead of guessing again from the unconverged iterate.
     carried: bool,
+    /// What a solve without work ([`Self::set_work_budget`] 0) left stored, for the next.
+    left: Left,
     /// The stored solution is its problem's KKT point to rounding (a polish accepted it, or
     /// it is the tail of one that was, kept by [`Self::solve`]'s tail certificate) and still
     /// satisfies the current bounds.
@@ -189,6 +191,7 @@ impl<const N: usize> AxisState<N> {
             s: [[0.0; N]; CLASSES],
             guess_signature: 0,
             carried: false,
+            left: Left::Solve,
             exact: false,
             tail: false,
             start: (0.0, 0.0),
@@ -274,6 +277,7 @@ impl<const N: usize> AxisState<N> {
         self.horizon = 0;
         self.exact = false;
         self.carried = false;
+        self.left = Left::Solve;
     }
 
     /// Shifts the stored solution `steps` steps forward in time, the warm start for the next
@@ -397,10 +401,12 @@ impl<const N: usize> AxisState<N> {
         self.start
     }
 
-    /// Sets the work budget of the following solves ([`Settings::work_budget`]; at least 1):
-    /// a run-time setting, so a caller can share one budget among several solvers.
+    /// Sets the work budget of the following solves ([`Settings::work_budget`]): a run-time
+    /// setting, so a caller can share one budget among several solvers. With 0 a solve does no
+    /// work: it keeps its warm start (after the tail certificate's O(1) check), made
+    /// bound-respecting, and ends with [`Status::MaxIterations`].
     pub fn set_work_budget(&mut self, budget: u32) {
-        self.settings.work_budget = budget.max(1);
+        self.settings.work_budget = budget;
     }
 
     /// ρ of row `c` at stage `k`.
@@ -468,7 +474,12 @@ impl<const N: usize> AxisState<N> {
         // Continuing an unconverged iterate (the last solve ran out of iterations or budget):
         // its active set is no guess worth an eager polish, but a working set the budget
         // stopped the polish in is worth going on from.
-        let resumed = self.horizon > 0 && self.info.status == Status::MaxIterations;
+        let left = core::mem::replace(&mut self.left, Left::Solve);
+        if left == Left::Rollout {
+            self.cold_start();
+        }
+        let resumed =
+            self.horizon > 0 && self.info.status == Status::MaxIterations && left != Left::Guess;
         let carried = core::mem::take(&mut self.carried) && resumed;
         let last = core::mem::take(&mut self.info);
         let exact = core::mem::take(&mut self.exact);
@@ -484,6 +495,10 @@ impl<const N: usize> AxisState<N> {
         self.extend_warm_start(data, t);
         self.horizon = t;
         if self.tail && exact && self.keep_tail(data, &last, start, stored) {
+            return &self.info;
+        }
+        if self.settings.work_budget == 0 {
+            self.idle(data, warm, resumed, carried);
             return &self.info;
         }
         // Only where the budget leaves a polish round after the check.
@@ -526,6 +541,12 @@ impl<const N: usize> AxisState<N> {
             last_polish_signature = Some(self.guess_signature);
         }
 
+        if self.info.work >= self.settings.work_budget {
+            // Not one iteration left: no factorisation for it.
+            let res = self.project_residuals(data, ws);
+            self.finish(data, Status::MaxIterations, res);
+            return &self.info;
+        }
         self.classify_rows();
         self.refactor(ws);
         let interval = self.settings.check_interval;
@@ -661,6 +682,37 @@ impl<const N: usize> AxisState<N> {
         self.info.objective = objective(&self.config, data, &self.x[..t]);
         self.exact = true;
         true
+    }
+
+    /// A solve without work: the warm start (cold, the rollout) made bound-respecting in one
+    /// light sweep, its objective and primal residual evaluated, its dual residual not (∞).
+    /// The next solve starts as this one would have: from the same kind of warm start, and a
+    /// rollout again from its own state.
+    fn idle(&mut self, data: &AxisData<'_>, warm: bool, resumed: bool, carried: bool) {
+        let t = self.horizon;
+        let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
+        let (lo_p, hi_p) = (self.lo[POSITION], self.hi[POSITION]);
+        let (mut vprev, mut p) = (data.velocity, data.position);
+        let mut viol = 0.0_f64;
+        for k in 0..t {
+            let v = fclamp(fclamp(self.x[k], -vmax, vmax), vprev - da, vprev + da);
+            self.x[k] = v;
+            p += self.config.dt * v;
+            viol = fmax(fmax(fmax(viol, lo_p - p), p - hi_p), v.abs() - vmax);
+            vprev = v;
+        }
+        self.info.status = Status::MaxIterations;
+        self.info.prim_res = viol;
+        self.info.dual_res = f64::INFINITY;
+        self.info.objective = objective(&self.config, data, &self.x[..t]);
+        self.left = if !warm {
+            Left::Rollout
+        } else if resumed {
+            Left::Solve
+        } else {
+            Left::Guess
+        };
+        self.carried = carried;
     }
 
     /// Takes `units` from the solve's work budget ([`Settings::work_budget`]); `false`, and
@@ -1619,6 +1671,18 @@ impl<const N: usize> AxisState<N> {
             (y_rate[k], y_velocity[k], y_position[k])
         })
     }
+}
+
+/// What a solve without work left stored ([`AxisState::solve`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Left {
+    /// A solve's result: the next goes on from it by its status.
+    Solve,
+    /// A warm start that was a good guess (not an unfinished iterate), still one.
+    Guess,
+    /// A cold start's rollout no solve has worked on: the next starts cold again, from its own
+    /// state.
+    Rollout,
 }
 
 /// max(m, x) for an accumulator `m` that is never NaN: a NaN `x` leaves it, as with
