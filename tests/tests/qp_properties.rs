@@ -1010,15 +1010,7 @@ fn a_polish_stopped_by_the_budget_goes_on_from_its_working_set() {
             }
             assert_eq!(info.status, Status::MaxIterations, "{label}");
             // Unfinished, the executed solution still respects the rate and velocity bounds.
-            let mut v_prev = velocity;
-            for &v in s.solution() {
-                assert!(
-                    v - v_prev >= lo[0] - 1e-12 && v - v_prev <= hi[0] + 1e-12,
-                    "{label}"
-                );
-                assert!(v >= lo[1] - 1e-12 && v <= hi[1] + 1e-12, "{label}");
-                v_prev = v;
-            }
+            assert_bound_respecting(&label, velocity, s.solution(), lo, hi);
             (position, velocity) = (position + dt * s.solution()[0], s.solution()[0]);
         }
         let tick = solved_at.unwrap_or_else(|| panic!("{drop} m, budget {budget}: unsolved"));
@@ -1116,13 +1108,13 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
             let label = format!("seed {seed}, tick {tick}");
             assert_bound_respecting(&label, velocity, s.solution(), lo, hi);
             if idle {
-                // Only the tail certificate's O(1) keep is open to a solve without work.
+                // Only the tail certificate's O(1) keep is open to a solve without work; else
+                // it is unfinished, its dual residual not evaluated.
                 assert_eq!(info.work, 0, "{label}");
-                assert!(
-                    info.status == Status::MaxIterations
-                        || info.polish == PolishStatus::NotAttempted,
-                    "{label}: {info:?}"
-                );
+                let kept = info.status.is_solved() && info.polish == PolishStatus::NotAttempted;
+                let unfinished =
+                    info.status == Status::MaxIterations && info.dual_res.is_infinite();
+                assert!(kept || unfinished, "{label}: {info:?}");
             }
             if info.status.is_solved() {
                 assert_optimum(&label, &config, &data, &s);
