@@ -9,7 +9,7 @@ use softcatch_core::plan::{PlanError, PlanStatus, Planner, PlannerConfig};
 use softcatch_core::predict::Ballistic;
 use softcatch_core::qp::{
     AxisConfig, AxisData, AxisLimits, AxisSolver, POSITION, PolishStatus, RATE, Settings,
-    SetupError, Status, VELOCITY, Weights,
+    SetupError, Status, VELOCITY, Weights, objective,
 };
 use softcatch_core::{InputError, Pose, Twist};
 use softcatch_tests::alloc::assert_no_alloc;
@@ -1079,6 +1079,27 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
         "{info:?}"
     );
     assert_bound_respecting("cold, no work", 0.0, idle_first.solution(), lo, hi);
+    // Its plan is the rollout that follows the object as the bounds allow, with no
+    // multipliers, its objective and position violation those of that rollout.
+    let data0 = axis_data(&f0, 0.5, 0.0);
+    let (mut v, mut p, mut viol) = (0.0_f64, 0.5, 0.0_f64);
+    let rollout: Vec<f64> =
+        f0.0.iter()
+            .map(|&vo| {
+                v = vo
+                    .clamp(lo[VELOCITY], hi[VELOCITY])
+                    .clamp(v + lo[RATE], v + hi[RATE]);
+                p += dt * v;
+                viol = viol.max(lo[POSITION] - p).max(p - hi[POSITION]);
+                v
+            })
+            .collect();
+    assert_eq!(idle_first.solution(), &rollout[..]);
+    assert_eq!(info.objective, objective(&config, &data0, &rollout));
+    assert_eq!(info.prim_res, viol);
+    for class in [RATE, VELOCITY, POSITION] {
+        assert!(idle_first.dual(class).all(|y| y == 0.0), "class {class}");
+    }
     let v0 = idle_first.solution()[0];
     let (p1, v1) = (0.5 + dt * v0, v0);
     idle_first.set_work_budget(8);

@@ -151,12 +151,19 @@ impl AxisConfig {
 /// The cost of eq. (5) for velocities `v` (constants included):
 /// ½[α Σ(v_k − v_o,k)² + β Σ(p_k − p_o,k)² − γ Σ p_k²].
 pub fn objective(config: &AxisConfig, data: &AxisData<'_>, v: &[f64]) -> f64 {
-    let w = &config.weights;
     let mut p = data.position;
     let mut cost = 0.0;
     for ((&vk, &vo), &po) in v.iter().zip(data.object_velocity).zip(data.object_position) {
         p += config.dt * vk;
-        cost += w.alpha * (vk - vo) * (vk - vo) + w.beta * (p - po) * (p - po) - w.gamma * p * p;
+        cost += stage_cost(&config.weights, vk, vo, p, po);
     }
     0.5 * cost
+}
+
+/// Twice stage k's term of [`objective`]: α(v − v_o)² + β(p − p_o)² − γp², with p = p_{k+1}.
+/// The solver's sweeps that already walk the rollout add it up on the way.
+#[inline(always)]
+pub(crate) fn stage_cost(w: &Weights, v: f64, vo: f64, p: f64, po: f64) -> f64 {
+    let (dv, dp) = (v - vo, p - po);
+    w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p
 }

@@ -1,7 +1,7 @@
 //! The ADMM solver (OSQP's algorithm) for one axis of the velocity-matching QP.
 
 use super::info::{Info, PolishStatus, Status};
-use super::problem::{AxisConfig, AxisData, POSITION, RATE, VELOCITY, objective};
+use super::problem::{AxisConfig, AxisData, POSITION, RATE, VELOCITY, objective, stage_cost};
 use super::riccati::{CostToGo, GainTable, Stage, StageWeights, polish_backward};
 use super::settings::{AdaptiveRho, Polish, Settings, SetupError};
 
@@ -228,10 +228,12 @@ impl<const N: usize> AxisState<N> {
 
     /// The dual variables of row class `class` (0 rate, 1 velocity, 2 position) of the last
     /// solve, stage by stage, OSQP's sign convention: positive where the upper bound is active
-    /// (empty for a class past 2).
+    /// (empty for a class past 2; zero after a cold solve without work, whose rollout has no
+    /// multipliers).
     pub fn dual(&self, class: usize) -> impl Iterator<Item = f64> + '_ {
         let t = if class < CLASSES { self.horizon } else { 0 };
-        (0..t).map(move |k| self.y_at(class, k))
+        let rollout = self.left == Left::Rollout;
+        (0..t).map(move |k| if rollout { 0.0 } else { self.y_at(class, k) })
     }
 
     /// The slack z of row `c` at stage `k`: Π(s).
@@ -286,7 +288,8 @@ impl<const N: usize> AxisState<N> {
         if steps == 0 {
             return;
         }
-        if steps >= self.horizon {
+        // A rollout no solve worked on is no warm start: the next solve rolls out again.
+        if steps >= self.horizon || self.left == Left::Rollout {
             self.cold_start();
             return;
         }
@@ -344,6 +347,12 @@ impl<const N: usize> AxisState<N> {
         // to the new one, so the eager polish guesses the same rows as active. An exact
         // solution stays exact only if no row moves and every other row (whose s is its
         // constraint value there) is within the new bounds.
+        // A rollout no solve worked on has no rows (the next solve rolls out again).
+        let rows = if self.left == Left::Rollout {
+            0
+        } else {
+            self.horizon
+        };
         for c in [RATE, VELOCITY] {
             if (old_lo[c], old_hi[c]) == (self.lo[c], self.hi[c]) {
                 continue;
@@ -354,7 +363,7 @@ impl<const N: usize> AxisState<N> {
             let (top, bottom) = (old_hi - tol, old_lo + tol);
             let (lo, hi) = (self.lo[c], self.hi[c]);
             let mut outside = false;
-            for k in 0..self.horizon {
+            for k in 0..rows {
                 let s = self.s[c][k];
                 let (z, moved) = if s >= top {
                     (fmin(s, old_hi), hi)
@@ -492,13 +501,19 @@ impl<const N: usize> AxisState<N> {
         let start = core::mem::replace(&mut self.start, (data.position, data.velocity));
         let stored = self.horizon;
         ws.warm_start = warm;
+        if self.settings.work_budget == 0 && !warm {
+            // Cold without work: the rollout alone, no rows (the next solve starts cold).
+            self.horizon = t;
+            self.idle(data, false, resumed, carried);
+            return &self.info;
+        }
         self.extend_warm_start(data, t);
         self.horizon = t;
         if self.tail && exact && self.keep_tail(data, &last, start, stored) {
             return &self.info;
         }
         if self.settings.work_budget == 0 {
-            self.idle(data, warm, resumed, carried);
+            self.idle(data, true, resumed, carried);
             return &self.info;
         }
         // Only where the budget leaves a polish round after the check.
@@ -684,27 +699,36 @@ impl<const N: usize> AxisState<N> {
         true
     }
 
-    /// A solve without work: the warm start (cold, the rollout) made bound-respecting in one
-    /// light sweep, its objective and primal residual evaluated, its dual residual not (∞).
+    /// A solve without work: the warm start (`warm`; cold, the rollout that follows the object,
+    /// as [`Self::extend_warm_start`] starts it) made bound-respecting in one light sweep that
+    /// also adds up its objective and primal residual; its dual residual is not evaluated (∞).
     /// The next solve starts as this one would have: from the same kind of warm start, and a
-    /// rollout again from its own state.
+    /// rollout again from its own state (so a cold one writes no rows here).
     fn idle(&mut self, data: &AxisData<'_>, warm: bool, resumed: bool, carried: bool) {
         let t = self.horizon;
+        let dt = self.config.dt;
+        let w = self.config.weights;
         let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
         let (lo_p, hi_p) = (self.lo[POSITION], self.hi[POSITION]);
         let (mut vprev, mut p) = (data.velocity, data.position);
-        let mut viol = 0.0_f64;
+        let (mut viol, mut cost) = (0.0_f64, 0.0);
         for k in 0..t {
-            let v = fclamp(fclamp(self.x[k], -vmax, vmax), vprev - da, vprev + da);
+            let from = if warm {
+                self.x[k]
+            } else {
+                data.object_velocity[k]
+            };
+            let v = fclamp(fclamp(from, -vmax, vmax), vprev - da, vprev + da);
             self.x[k] = v;
-            p += self.config.dt * v;
+            p += dt * v;
             viol = fmax(fmax(fmax(viol, lo_p - p), p - hi_p), v.abs() - vmax);
+            cost += stage_cost(&w, v, data.object_velocity[k], p, data.object_position[k]);
             vprev = v;
         }
         self.info.status = Status::MaxIterations;
         self.info.prim_res = viol;
         self.info.dual_res = f64::INFINITY;
-        self.info.objective = objective(&self.config, data, &self.x[..t]);
+        self.info.objective = 0.5 * cost;
         self.left = if !warm {
             Left::Rollout
         } else if resumed {
@@ -1585,8 +1609,7 @@ impl<const N: usize> AxisState<N> {
             let u = ws.kappa[k];
             self.x[k] = u;
             p += dt * u;
-            let (dv, dp) = (u - data.object_velocity[k], p - data.object_position[k]);
-            cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
+            cost += stage_cost(&w, u, data.object_velocity[k], p, data.object_position[k]);
             let vals = [u - vprev, u, p];
             vprev = u;
             let code = ws.modes[k];
