@@ -254,9 +254,11 @@ impl AxisBoundsHook for ArmBounds {
         for a in [0, 1, 3, 4, 5] {
             let (mut peak_v, mut peak_dv) = (0.0_f64, 0.0_f64);
             let mut before = initial[a];
+            // One comparison per max, a NaN ignored as f64::max ignores it.
             for &v in solved[a] {
-                peak_v = peak_v.max(libm::fabs(v));
-                peak_dv = peak_dv.max(libm::fabs(v - before));
+                let (speed, change) = (libm::fabs(v), libm::fabs(v - before));
+                peak_v = if speed > peak_v { speed } else { peak_v };
+                peak_dv = if change > peak_dv { change } else { peak_dv };
                 before = v;
             }
             let column = self.arm.pseudo_inverse().column(a).abs();

@@ -712,17 +712,14 @@ impl<const N: usize> AxisState<N> {
         let (lo_p, hi_p) = (self.lo[POSITION], self.hi[POSITION]);
         let (mut vprev, mut p) = (data.velocity, data.position);
         let (mut viol, mut cost) = (0.0_f64, 0.0);
-        for k in 0..t {
-            let from = if warm {
-                self.x[k]
-            } else {
-                data.object_velocity[k]
-            };
+        let reference = data.object_velocity.iter().zip(data.object_position);
+        for (x, (&vo, &po)) in self.x[..t].iter_mut().zip(reference) {
+            let from = if warm { *x } else { vo };
             let v = fclamp(fclamp(from, -vmax, vmax), vprev - da, vprev + da);
-            self.x[k] = v;
+            *x = v;
             p += dt * v;
             viol = fmax(fmax(fmax(viol, lo_p - p), p - hi_p), v.abs() - vmax);
-            cost += stage_cost(&w, v, data.object_velocity[k], p, data.object_position[k]);
+            cost += stage_cost(&w, v, vo, p, po);
             vprev = v;
         }
         self.info.status = Status::MaxIterations;
@@ -1722,16 +1719,13 @@ fn fmin(m: f64, x: f64) -> f64 {
 }
 
 /// `x` clamped to [lo, hi], lo ≤ hi (validated bounds), NaN kept: `f64::clamp` without its
-/// assertion of lo ≤ hi, which the hot loops would otherwise evaluate at every row.
+/// assertion of lo ≤ hi, which the hot loops would otherwise evaluate at every row. Raised to
+/// lo, then lowered to hi, as `f64::clamp` does: two comparisons that compile to a max and a
+/// min, where testing hi only below lo needs blends.
 #[inline(always)]
 fn fclamp(x: f64, lo: f64, hi: f64) -> f64 {
-    if x < lo {
-        lo
-    } else if x > hi {
-        hi
-    } else {
-        x
-    }
+    let x = if x < lo { lo } else { x };
+    if x > hi { hi } else { x }
 }
 
 /// Most polish rounds of a solve from a cold start.
