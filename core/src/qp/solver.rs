@@ -1459,7 +1459,6 @@ impl<const N: usize> AxisState<N> {
                 continue;
             }
             let code = ws.modes[k];
-            let sides = sides(code);
             // The violated row of this stage to activate, if any: a violated rate row first,
             // since a velocity or position the rate bound cannot reach in this step is no
             // target for a pin; otherwise the most violated.
@@ -1471,6 +1470,7 @@ impl<const N: usize> AxisState<N> {
             viol_max = fmax(viol_max, most);
             // Unless some row is violated beyond tolerance (rarely), nothing to activate.
             if most > eps_prim {
+                let sides = sides(code);
                 for c in 0..CLASSES {
                     let below = self.lo[c] - vals[c];
                     let above = vals[c] - self.hi[c];
