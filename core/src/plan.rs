@@ -561,7 +561,9 @@ impl<const N: usize> Planner<N> {
             _ => usize::MAX,
         };
         self.last_time = Some(now);
-        let same_object = self.last_object == Some((*object, object_time));
+        let same_object = self
+            .last_object
+            .is_some_and(|(last, epoch)| last.same_flight(epoch, object, object_time, now));
         self.last_object = Some((*object, object_time));
         let rotation = self.rotation_vector(&pose.orientation);
         let measured = [
@@ -598,8 +600,9 @@ impl<const N: usize> Planner<N> {
                 solver.cold_start();
             }
             // The new problem is the old one's tail if the axis got where its plan said and its
-            // reference is the same (the object estimate, for the translations; the rotations'
-            // is zero): then the shifted plan is likely still optimal, and the solver keeps it
+            // reference is the same (the object's flight, for the translations, however often
+            // its estimate is re-sent; the rotations' is zero): then the shifted plan is likely
+            // still optimal, and the solver keeps it
             // if it was exact (`AxisState::set_tail`), or checks it before polishing
             // (`Settings::warm_check`).
             let tail = (same_object || i >= 3) && warm && as_planned(solver.start(), measured[i]);

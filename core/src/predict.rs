@@ -147,6 +147,22 @@ impl Ballistic {
         self.gravity
     }
 
+    /// Whether `other` (epoch `other_epoch`) predicts this flight (epoch `epoch`): the same
+    /// gravity and, at time `at`, the same position and velocity to rounding (1e-12 relative),
+    /// hence the same parabola. A tracker that re-sends its estimate at every sample gives a new
+    /// epoch each time, not a new flight.
+    pub fn same_flight(&self, epoch: f64, other: &Ballistic, other_epoch: f64, at: f64) -> bool {
+        let (a, b) = (self.state_at(at - epoch), other.state_at(at - other_epoch));
+        let close = |x: &Vector3<f64>, y: &Vector3<f64>| {
+            x.iter()
+                .zip(y.iter())
+                .all(|(p, q)| libm::fabs(p - q) <= 1e-12 * (1.0 + libm::fabs(*q)))
+        };
+        self.gravity == other.gravity
+            && close(&a.position, &b.position)
+            && close(&a.velocity, &b.velocity)
+    }
+
     /// The state `t` seconds after the epoch (t may be negative: the past of the same flight).
     pub fn state_at(&self, t: f64) -> ObjectState {
         ObjectState {

@@ -87,3 +87,54 @@ fn samples_agree_with_state_at_and_stop_at_the_floor() {
         }
     }
 }
+
+/// An estimate re-based on a later epoch (a tracker re-sending the flight) is the same flight;
+/// one whose state differs by a micrometre or a micrometre per second, or under other gravity,
+/// is not.
+#[test]
+fn a_re_based_estimate_is_the_same_flight_and_a_moved_one_is_not() {
+    let mut rng = StdRng::seed_from_u64(0x5eed_0011);
+    for case in 0..500 {
+        let p = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(0.2..1.5),
+        );
+        let v = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-3.0..3.0),
+        );
+        let epoch = rng.random_range(-1.0..1.0);
+        let b = Ballistic::new(p, v, GRAVITY).unwrap();
+        // The same flight seen `later` seconds on, and the time of the comparison.
+        let later = rng.random_range(0.0..0.5);
+        let now = epoch + later + rng.random_range(0.0..0.01);
+        let s = b.state_at(later);
+        let resent = Ballistic::new(s.position, s.velocity, GRAVITY).unwrap();
+        assert!(
+            b.same_flight(epoch, &resent, epoch + later, now),
+            "case {case}"
+        );
+        assert!(
+            resent.same_flight(epoch + later, &b, epoch, now),
+            "case {case}"
+        );
+        let axis = rng.random_range(0..3);
+        let mut nudge = Vector3::zeros();
+        nudge[axis] = 1e-6;
+        let moved = Ballistic::new(s.position + nudge, s.velocity, GRAVITY).unwrap();
+        let faster = Ballistic::new(s.position, s.velocity + nudge, GRAVITY).unwrap();
+        let other_g = Ballistic::new(s.position, s.velocity, GRAVITY * 0.999).unwrap();
+        for (what, o) in [
+            ("moved", moved),
+            ("faster", faster),
+            ("other gravity", other_g),
+        ] {
+            assert!(
+                !b.same_flight(epoch, &o, epoch + later, now),
+                "case {case}: {what}"
+            );
+        }
+    }
+}

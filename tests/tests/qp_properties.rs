@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use softcatch_benches::clarabel_ref::{Accuracy, solve_axis};
 use softcatch_core::plan::{PlanError, PlanStatus, Planner, PlannerConfig};
-use softcatch_core::predict::Ballistic;
+use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::qp::{
     AxisConfig, AxisData, AxisLimits, AxisSolver, POSITION, PolishStatus, RATE, Settings,
     SetupError, Status, VELOCITY, Weights, objective,
@@ -1239,4 +1239,59 @@ fn a_budget_below_a_round_per_axis_grants_every_axis_work_in_turn() {
             );
         }
     }
+}
+
+/// A tracker that re-sends the same flight with a new epoch every tick gives the planner the
+/// same reference: the lateral axes' exact plans are kept by the tail certificate (no work),
+/// with the plans of a planner told the one estimate throughout. A flight that moves by a
+/// micrometre a tick is a new reference, solved again.
+#[test]
+fn a_re_sent_estimate_of_the_same_flight_keeps_the_lateral_plans() {
+    let release = Vector3::new(0.47, -0.02, 0.5 + 0.27 + 0.0475);
+    let ball = Ballistic::free_fall(release).unwrap();
+    let mut planners: [Box<Planner<CAP>>; 3] =
+        core::array::from_fn(|_| Box::new(Planner::new(PlannerConfig::default()).unwrap()));
+    let mut poses = [Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity()); 3];
+    let mut twists = [Twist::default(); 3];
+    let (mut kept, mut moved_kept) = (0, 0);
+    for tick in 0..60 {
+        let now = tick as f64 * 1e-3;
+        let s = ball.state_at(now);
+        let resent = Ballistic::new(s.position, s.velocity, GRAVITY).unwrap();
+        let nudged = Ballistic::new(
+            s.position + Vector3::new(1e-6 * tick as f64, 0.0, 0.0),
+            s.velocity,
+            GRAVITY,
+        )
+        .unwrap();
+        let objects = [(ball, 0.0), (resent, now), (nudged, now)];
+        let mut plans = [None; 3];
+        for (i, (planner, (object, epoch))) in planners.iter_mut().zip(objects).enumerate() {
+            let plan = *planner.plan(now, &poses[i], &twists[i], &object, epoch);
+            assert_eq!(plan.status, PlanStatus::Planned, "tick {tick}, planner {i}");
+            let v = Vector3::new(plan.velocity[0], plan.velocity[1], plan.velocity[2]);
+            poses[i].position += v * 1e-3;
+            twists[i].linear = v;
+            plans[i] = Some(plan);
+        }
+        let [one, re, nudge] = plans.map(Option::unwrap);
+        for axis in [0, 1] {
+            let info = re.axes[axis];
+            if info.status.is_solved()
+                && info.work == 0
+                && info.polish == PolishStatus::NotAttempted
+            {
+                kept += 1;
+            }
+            let n = nudge.axes[axis];
+            if n.work == 0 && n.polish == PolishStatus::NotAttempted && tick > 0 && axis == 0 {
+                moved_kept += 1;
+            }
+            assert_eq!(info, one.axes[axis], "tick {tick}, axis {axis}");
+        }
+        assert_eq!(re.velocity, one.velocity, "tick {tick}");
+    }
+    // Measured: 118 of the 120 lateral solves kept (all but the first tick's two).
+    assert!(kept >= 100, "kept {kept} of 120");
+    assert_eq!(moved_kept, 0, "a moved flight's plan kept");
 }
