@@ -602,9 +602,8 @@ impl<const N: usize> Planner<N> {
             // The new problem is the old one's tail if the axis got where its plan said and its
             // reference is the same (the object's flight, for the translations, however often
             // its estimate is re-sent; the rotations' is zero): then the shifted plan is likely
-            // still optimal, and the solver keeps it
-            // if it was exact (`AxisState::set_tail`), or checks it before polishing
-            // (`Settings::warm_check`).
+            // still optimal, and the solver keeps it if it was exact (`AxisState::set_tail`),
+            // or checks it before polishing (`Settings::warm_check`).
             let tail = (same_object || i >= 3) && warm && as_planned(solver.start(), measured[i]);
             solver.set_tail(tail);
             solver.set_warm_check(cfg.settings.warm_check && tail);
