@@ -882,7 +882,7 @@ mod tests {
             parse("", "t.toml", base).unwrap().planner.work_budget,
             base.planner.work_budget
         );
-        // Below one polish round per axis, and not a whole number.
+        // Below the smallest budget (two polish rounds), negative, and not a whole number.
         for bad in ["work_budget = 3", "work_budget = -1", "work_budget = 12.5"] {
             let e = parse(&format!("[planner]\n{bad}\n"), "t.toml", base)
                 .unwrap_err()

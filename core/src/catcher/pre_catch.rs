@@ -7,6 +7,7 @@ use crate::capacity::{
     JointBounds, PlanBoundsConfig, Redundancy, reserved_bounds, vertical_bounds,
 };
 use crate::plan::{AXES, AxisBoundsHook, PlanStatus};
+use crate::qp::fmax;
 use crate::types::{RobotState, Twist, Vector7};
 
 use super::{Catcher, Method, Phase};
@@ -254,11 +255,9 @@ impl AxisBoundsHook for ArmBounds {
         for a in [0, 1, 3, 4, 5] {
             let (mut peak_v, mut peak_dv) = (0.0_f64, 0.0_f64);
             let mut before = initial[a];
-            // One comparison per max, a NaN ignored as f64::max ignores it.
             for &v in solved[a] {
-                let (speed, change) = (libm::fabs(v), libm::fabs(v - before));
-                peak_v = if speed > peak_v { speed } else { peak_v };
-                peak_dv = if change > peak_dv { change } else { peak_dv };
+                peak_v = fmax(peak_v, libm::fabs(v));
+                peak_dv = fmax(peak_dv, libm::fabs(v - before));
                 before = v;
             }
             let column = self.arm.pseudo_inverse().column(a).abs();

@@ -80,4 +80,5 @@ mod solver;
 pub use info::{Info, PolishStatus, Status};
 pub use problem::{AxisConfig, AxisData, AxisLimits, POSITION, RATE, VELOCITY, Weights, objective};
 pub use settings::{AdaptiveRho, Polish, Rho, Settings, SetupError};
+pub(crate) use solver::fmax;
 pub use solver::{AxisSolver, AxisState, Workspace};

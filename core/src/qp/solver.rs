@@ -958,6 +958,9 @@ impl<const N: usize> AxisState<N> {
         }
     }
 
+    /// OSQP's primal infeasibility certificate on δy (kept in `scratch` by the last
+    /// iteration): ‖Aᵀδy‖∞ ≤ ε‖δy‖∞ and uᵀδy₊ + lᵀδy₋ < −ε‖δy‖∞, bounds shifted by the
+    /// constant parts of the rows (v_now in the first rate row, p_now in the position rows).
     fn primal_infeasible(&self, data: &AxisData<'_>, ws: &Workspace<N>) -> bool {
         let t = self.horizon;
         let dt = self.config.dt;
@@ -1708,7 +1711,7 @@ enum Left {
 /// max(m, x) for an accumulator `m` that is never NaN: a NaN `x` leaves it, as with
 /// `f64::max`, in one instruction instead of `f64::max`'s NaN ordering.
 #[inline(always)]
-fn fmax(m: f64, x: f64) -> f64 {
+pub(crate) fn fmax(m: f64, x: f64) -> f64 {
     if x > m { x } else { m }
 }
 
