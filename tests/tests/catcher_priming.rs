@@ -108,8 +108,7 @@ fn a_primed_catch_starts_warm_and_catches_as_the_unprimed_one() {
         for r in [&cold, &primed] {
             assert!(!r.faulted && r.status == RunStatus::Running, "{r:?}");
         }
-        // Primed: the first plan is solved by the polish alone, and no plan runs out of budget
-        // (unprimed, the cold first plan and the one after the first impact forecast do).
+        // Primed: the first plan is solved by the polish alone, and no plan runs out of budget.
         assert_eq!(primed.first_plan, (PlanStatus::Planned, 0), "dt {dt}");
         assert_eq!(primed.degraded, 0, "dt {dt}");
         // The same catch: the plans are the same optimum.
@@ -121,7 +120,9 @@ fn a_primed_catch_starts_warm_and_catches_as_the_unprimed_one() {
             (a - b).abs() <= 1e-3,
             "dt {dt}: closing {a} cold, {b} primed"
         );
-        assert!(cold.degraded > 0, "dt {dt}: {cold:?}");
+        // Unprimed, the plans after the first impact forecast may run out of budget; priming
+        // never adds one.
+        assert!(cold.degraded >= primed.degraded, "dt {dt}: {cold:?}");
     }
 }
 

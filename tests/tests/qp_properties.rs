@@ -246,10 +246,16 @@ fn solve_and_plan_do_not_allocate() {
         object_position: &po,
     };
     let mut s = solver(config);
-    // Cold (ADMM iterations, ρ updates, polish) and warm.
+    // Cold (the projection and its polish round) and warm.
     let info = assert_no_alloc("AxisSolver::solve (cold)", || *s.solve(&data));
-    assert!(info.iterations > 0);
+    assert!(info.polish_attempts > 0);
     assert_no_alloc("AxisSolver::solve (warm)", || s.solve(&data));
+    // Cold where the projection does not apply (β ≠ γ): ADMM iterations, ρ updates, polish.
+    let mut weights = config.weights;
+    weights.gamma = 0.5;
+    let mut s = solver(AxisConfig { weights, ..config });
+    let info = assert_no_alloc("AxisSolver::solve (cold, ADMM)", || *s.solve(&data));
+    assert!(info.iterations > 0, "{info:?}");
 
     let mut planner: Box<Planner<CAP>> = Box::new(Planner::new(PlannerConfig::default()).unwrap());
     planner.reset(UnitQuaternion::identity());
@@ -499,61 +505,80 @@ fn planner_finds_the_catching_point_and_shrinks_the_horizon() {
 }
 
 /// The catcher's planner with its shared work budget on the fixture-like drop (dt = 4 ms): no
-/// plan spends more than the budget, the cold first plan is Degraded with a bound-respecting
-/// first velocity, the iteration continues across plans until it converges, and the result
-/// then equals the unbudgeted plan's.
+/// plan spends more than the budget, and every first velocity respects the bounds. At the
+/// catcher's budget the cold first plan is already the optimum (the vertical axis's cold
+/// projection); at the smallest budgets that leave every axis a round within a few plans it is
+/// Degraded, the iteration continues across plans until it converges, and the result then
+/// equals the unbudgeted plan's.
 #[test]
 fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
-    let budget = softcatch_core::catcher::PLANNER_WORK_BUDGET;
-    let budgeted = softcatch_core::catcher::CatcherConfig::default().planner;
-    assert_eq!(budgeted.work_budget, budget);
-    let free = PlannerConfig {
-        work_budget: u32::MAX,
-        ..budgeted
-    };
-    let mut planners: [Box<Planner<CAP>>; 2] =
-        [budgeted, free].map(|c| Box::new(Planner::new(c).unwrap()));
-    let release = Vector3::new(0.45, 0.0, 0.5 + 0.27 + 0.0475);
-    let ball = Ballistic::free_fall(release).unwrap();
-    let pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
-    for p in &mut planners {
-        p.reset(UnitQuaternion::identity());
-        // Bounds of the size the catcher derives from the arm at its catch pose.
-        p.set_rate_limits(2, 1.1, 6.7).unwrap();
-    }
-    let mut converged_at = None;
-    for k in 0..10 {
-        let now = k as f64 * budgeted.dt;
-        let [b, f] = &mut planners;
-        let plan = *b.plan(now, &pose, &Twist::default(), &ball, 0.0);
-        let reference = *f.plan(now, &pose, &Twist::default(), &ball, 0.0);
-        assert_eq!(reference.status, PlanStatus::Planned);
-        let work: u32 = plan.axes.iter().map(|a| a.work).sum();
-        assert!(work <= budget, "plan {k}: {work} > {budget}");
-        let dv = 6.7 * budgeted.dt;
-        assert!(plan.velocity[2].abs() <= dv + 1e-12, "plan {k}: {plan:?}");
-        if k == 0 {
-            assert_eq!(
-                plan.status,
-                PlanStatus::Degraded,
-                "the cold plan needs more"
-            );
-            assert!(reference.axes[2].work > budget, "{:?}", reference.axes[2]);
+    let default = softcatch_core::catcher::CatcherConfig::default().planner;
+    assert_eq!(
+        default.work_budget,
+        softcatch_core::catcher::PLANNER_WORK_BUDGET
+    );
+    for budget in [default.work_budget, 6] {
+        let budgeted = PlannerConfig {
+            work_budget: budget,
+            ..default
+        };
+        let free = PlannerConfig {
+            work_budget: u32::MAX,
+            ..budgeted
+        };
+        let mut planners: [Box<Planner<CAP>>; 2] =
+            [budgeted, free].map(|c| Box::new(Planner::new(c).unwrap()));
+        let release = Vector3::new(0.45, 0.0, 0.5 + 0.27 + 0.0475);
+        let ball = Ballistic::free_fall(release).unwrap();
+        let pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+        for p in &mut planners {
+            p.reset(UnitQuaternion::identity());
+            // Bounds of the size the catcher derives from the arm at its catch pose.
+            p.set_rate_limits(2, 1.1, 6.7).unwrap();
         }
-        if plan.status == PlanStatus::Planned {
-            converged_at.get_or_insert(k);
-            for i in 0..6 {
-                assert!(
-                    (plan.velocity[i] - reference.velocity[i]).abs() < 1e-6,
-                    "plan {k}"
-                );
+        let mut converged_at = None;
+        for k in 0..10 {
+            let now = k as f64 * budgeted.dt;
+            let [b, f] = &mut planners;
+            let plan = *b.plan(now, &pose, &Twist::default(), &ball, 0.0);
+            let reference = *f.plan(now, &pose, &Twist::default(), &ball, 0.0);
+            assert_eq!(reference.status, PlanStatus::Planned);
+            let work: u32 = plan.axes.iter().map(|a| a.work).sum();
+            assert!(work <= budget, "budget {budget}, plan {k}: {work}");
+            let dv = 6.7 * budgeted.dt;
+            assert!(plan.velocity[2].abs() <= dv + 1e-12, "plan {k}: {plan:?}");
+            if k == 0 {
+                let needed: u32 = reference.axes.iter().map(|a| a.work).sum();
+                if budget == default.work_budget {
+                    assert_eq!(plan.status, PlanStatus::Planned, "{plan:?}");
+                } else {
+                    assert_eq!(
+                        plan.status,
+                        PlanStatus::Degraded,
+                        "the cold plan needs more"
+                    );
+                    assert!(needed > budget, "{needed}");
+                }
+            }
+            if plan.status == PlanStatus::Planned {
+                converged_at.get_or_insert(k);
+                for i in 0..6 {
+                    assert!(
+                        (plan.velocity[i] - reference.velocity[i]).abs() < 1e-6,
+                        "budget {budget}, plan {k}"
+                    );
+                }
             }
         }
+        let k = converged_at.expect("the budgeted solve converges over plans");
+        println!("budget {budget}: the cold solve converged in plan {k}");
+        // Measured: plan 0 at the catcher's budget, plan 4 at 6.
+        assert!(k <= 6, "budget {budget}: {k}");
     }
     // Less than two polish rounds (the vertical axis's and one more) is refused, naming the field.
     let e = Planner::<CAP>::new(PlannerConfig {
         work_budget: 3,
-        ..budgeted
+        ..default
     })
     .map(|_| ())
     .unwrap_err();
@@ -561,11 +586,6 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
         matches!(e, PlanError::Invalid(ref i) if i.field() == "planner.work_budget"),
         "{e:?}"
     );
-    let k = converged_at.expect("the budgeted solve converges over plans");
-    println!("budget {budget}: the cold solve converged in plan {k}");
-    // Measured: plan 5 (20 ms into the flight) with the catcher's vertical weights and bounds
-    // of this size; the paper's weights and the 1 m/s, 6 m/s² bounds converged in plan 3.
-    assert!(k <= 6, "{k}");
 }
 
 #[test]

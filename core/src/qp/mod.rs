@@ -71,6 +71,7 @@
 // say that more plainly than zipped iterators (STYLE.md, convention 1).
 #![allow(clippy::needless_range_loop)]
 
+mod chain;
 mod info;
 mod problem;
 mod riccati;

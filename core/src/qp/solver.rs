@@ -1,5 +1,6 @@
 //! The ADMM solver (OSQP's algorithm) for one axis of the velocity-matching QP.
 
+use super::chain;
 use super::info::{Info, PolishStatus, Status};
 use super::problem::{AxisConfig, AxisData, POSITION, RATE, VELOCITY, objective, stage_cost};
 use super::riccati::{CostToGo, GainTable, Stage, StageWeights, polish_backward};
@@ -14,6 +15,9 @@ const STRONG_BITS: u8 = (1 << CLASSES) - 1;
 const RAMP_WINDOW: usize = 12;
 /// Most active-set corrections of the first [`RAMP_WINDOW`] stages within one polish round.
 const PREFIX_ROUNDS: usize = 4;
+/// Pieces the cold projection may move per stage on average before it gives up (it moves
+/// about one).
+const CHAIN_MOVES_PER_STAGE: usize = 8;
 
 /// Residuals and the norms OSQP scales its tolerances with.
 #[derive(Debug, Clone, Copy, Default)]
@@ -507,7 +511,7 @@ impl<const N: usize> AxisState<N> {
             self.idle(data, false, resumed, carried);
             return &self.info;
         }
-        self.extend_warm_start(data, t);
+        self.extend_warm_start(data, t, ws);
         self.horizon = t;
         if self.tail && exact && self.keep_tail(data, &last, start, stored) {
             return &self.info;
@@ -759,23 +763,28 @@ impl<const N: usize> AxisState<N> {
     }
 
     /// Makes the stored iterate cover `t` steps. Entries past the stored horizon repeat the
-    /// last velocity, with z on its constraint values and y = 0. A cold start instead follows
-    /// the object's velocity as closely as the rate and velocity bounds allow (the shape of a
-    /// bang-bang plan), and marks the rows that rollout leaves on a bound as active with a
-    /// vanishing multiplier, so the first polish starts from that active set.
-    fn extend_warm_start(&mut self, data: &AxisData<'_>, t: usize) {
+    /// last velocity, with z on its constraint values and y = 0. A cold start instead starts
+    /// from the optimum without position bounds where the position enters the cost linearly
+    /// (β = γ, [`chain::project`]), and otherwise from the rollout that follows the object's
+    /// velocity as closely as the rate and velocity bounds allow (the shape of a bang-bang plan);
+    /// it marks the rows that plan leaves on a bound as active with a vanishing multiplier, so
+    /// the first polish starts from that active set.
+    fn extend_warm_start(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) {
         let from = self.horizon.min(t);
         if from == t {
             return;
         }
         let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
+        let projected = from == 0 && self.cold_projection(data, t, ws);
         let mut v_last = if from == 0 {
             data.velocity
         } else {
             self.x[from - 1]
         };
         for k in from..t {
-            if from == 0 {
+            if projected {
+                v_last = fclamp(self.x[k], -vmax, vmax);
+            } else if from == 0 {
                 let target = data.object_velocity[k].clamp(-vmax, vmax);
                 v_last = target.clamp(v_last - da, v_last + da);
             }
@@ -795,13 +804,23 @@ impl<const N: usize> AxisState<N> {
                 let vals = [v - vprev, v, p];
                 for c in 0..CLASSES {
                     let z = fclamp(vals[c], self.lo[c], self.hi[c]);
+                    // The projection's rate rows are on their bounds where it says, whatever the
+                    // rounding of v_k − v_{k−1}.
+                    let (upper, lower) = if projected && c == RATE {
+                        (
+                            ws.modes[k] == chain::RATE_UPPER,
+                            ws.modes[k] == chain::RATE_LOWER,
+                        )
+                    } else {
+                        (z >= self.hi[c], z <= self.lo[c])
+                    };
                     // A vanishing multiplier: s one ulp past the bound.
                     self.s[c][k] = if from > 0 {
                         z
-                    } else if z >= self.hi[c] {
-                        z.next_up()
-                    } else if z <= self.lo[c] {
-                        z.next_down()
+                    } else if upper {
+                        self.hi[c].next_up()
+                    } else if lower {
+                        self.lo[c].next_down()
                     } else {
                         z
                     };
@@ -809,6 +828,37 @@ impl<const N: usize> AxisState<N> {
             }
             vprev = v;
         }
+    }
+
+    /// The cold plan of an axis whose position enters its cost linearly (β = γ): the exact
+    /// optimum without the position bounds ([`chain::project`]) into `x`, its rate rows'
+    /// activity into `ws.modes`. `false` where it does not apply or does not finish within
+    /// O(T) moves; `x` is then to be written again.
+    fn cold_projection(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
+        let w = self.config.weights;
+        if w.beta != w.gamma {
+            return false;
+        }
+        // w_k = v_o,k + (βΔt/α) Σ_{j≥k} p_o,j.
+        let gain = w.beta * self.config.dt / w.alpha;
+        let mut sum = 0.0;
+        for k in (0..t).rev() {
+            sum += data.object_position[k];
+            self.x[k] = data.object_velocity[k] + gain * sum;
+        }
+        let bounds = chain::ChainBounds {
+            rate: self.hi[RATE],
+            velocity: self.hi[VELOCITY],
+        };
+        chain::project(
+            &mut self.x[..t],
+            &mut ws.modes[..t],
+            data.velocity,
+            bounds,
+            ws.table.gains.as_flattened_mut(),
+            ws.scratch.as_flattened_mut(),
+            CHAIN_MOVES_PER_STAGE * t,
+        )
     }
 
     /// One ADMM iteration (OSQP Algorithm 1): the x̃/z̃ step by Riccati recursion
