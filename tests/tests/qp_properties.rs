@@ -229,6 +229,64 @@ fn kkt_conditions_hold_at_returned_solutions() {
     }
 }
 
+/// The vertical axis (β = γ) starts each new problem from its exact optimum without position
+/// bounds: along seeded catches whose object estimate is re-drawn every tick (a new flight each
+/// time, so no plan is its predecessor's tail), from varied heights and plate velocities, no
+/// solve, the cold first one included, needs an ADMM iteration, nearly all one polish round,
+/// and they meet the KKT conditions.
+#[test]
+fn the_vertical_axis_solves_every_new_flight_by_polishing_its_projection() {
+    let mut rng = StdRng::seed_from_u64(0x7a_2026);
+    let config = z_axis(1e-3);
+    let (mut solves, mut one_round) = (0, 0);
+    for case in 0..6 {
+        let height = rng.random_range(0.15..0.45);
+        let truth = Ballistic::free_fall(Vector3::new(0.0, 0.0, 0.5 + height + 0.0475)).unwrap();
+        let mut s = solver(config);
+        let (mut p, mut v) = (0.5, rng.random_range(-0.2..0.2));
+        for tick in 0..120 {
+            let now = tick as f64 * 1e-3;
+            let state = truth.state_at(now);
+            let noisy = Ballistic::new(
+                state.position + Vector3::new(0.0, 0.0, rng.random_range(-2e-3..2e-3)),
+                state.velocity + Vector3::new(0.0, 0.0, rng.random_range(-2e-2..2e-2)),
+                GRAVITY,
+            )
+            .unwrap();
+            let t = 360 - tick;
+            let (vo, po) = fall(&noisy, 0, t, 1e-3);
+            let data = AxisData {
+                position: p,
+                velocity: v,
+                object_velocity: &vo,
+                object_position: &po,
+            };
+            if tick > 0 {
+                s.shift(1);
+            }
+            let info = *s.solve(&data);
+            let label = format!("case {case} ({height:.2} m), tick {tick}");
+            assert!(info.status.is_solved(), "{label}: {info:?}");
+            // One round where the projection's active set is the optimum's; a second where a
+            // ramp onto the velocity bound needs its chain corrected.
+            assert!(
+                info.polish_attempts <= 2 && info.iterations == 0,
+                "{label}: {info:?}"
+            );
+            one_round += usize::from(info.polish_attempts == 1);
+            if tick % 20 == 0 {
+                check_kkt(&label, &config, &data, &s);
+            }
+            solves += 1;
+            v = s.solution()[0];
+            p += 1e-3 * v;
+        }
+    }
+    assert_eq!(solves, 720);
+    // Measured: 719 of 720.
+    assert!(one_round >= 700, "{one_round} of {solves} in one round");
+}
+
 #[test]
 fn solve_and_plan_do_not_allocate() {
     let ball = Ballistic::free_fall(Vector3::new(0.47, -0.01, 0.8175)).unwrap();

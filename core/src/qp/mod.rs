@@ -56,14 +56,17 @@
 //! with the object arrays. [`AxisSolver`] is one axis with a workspace of its own.
 //!
 //! # What was measured (`cargo run --release -p softcatch-benches --bin qp-peers`)
-//! On the closed-loop catch of DESIGN §4 (six axes per tick, horizon to the floor), after the
-//! cold first tick almost every tick needs no ADMM iteration: the warm start's active set,
-//! corrected by at most a few polish rounds, is the exact optimum (max |Δv| against tight
-//! Clarabel ≈ 1e-8 nominal, ≈ 2e-5 with a noisy object estimate). A single ρ with OSQP's rule
-//! converged slowly; per-class ρ balanced by that rule, and per-row ρ (a row away from its
-//! bound gets 1e-3 of its class's ρ), took 500 random instances from 122 unconverged within
-//! 4000 iterations to 12 (with the measured default ρ of [`Rho`]). The cold first tick is the
-//! exception (≈ 50–100 iterations on the vertical axis).
+//! On the closed-loop catch of DESIGN §4 (six axes per tick, horizon to the floor) no tick needs
+//! an ADMM iteration: the warm start's active set, corrected by at most a few polish rounds, is
+//! the exact optimum (max |Δv| against tight Clarabel ≈ 1e-8 nominal, ≈ 2e-5 with a noisy object
+//! estimate). The vertical axis, whose position enters the cost linearly (β = γ), starts each
+//! new problem from its exact optimum without the position bounds, a chain projection solved by
+//! dynamic programming in O(T) (`chain`): one polish round confirms it, cold as well (the
+//! object-following rollout's active set took 50–100 ADMM iterations or a cycling polish).
+//! ADMM remains the fallback (other weights, binding position bounds, rounds that do not
+//! settle). A single ρ with OSQP's rule converged slowly; per-class ρ balanced by that rule, and
+//! per-row ρ (a row away from its bound gets 1e-3 of its class's ρ), took 500 random instances
+//! from 122 unconverged within 4000 iterations to 12 (with the measured default ρ of [`Rho`]).
 //!
 //! [`riccati`]: self#formulation-design-4
 

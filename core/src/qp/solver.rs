@@ -33,8 +33,9 @@ struct Residuals {
 
 /// The memory of one solve that does not outlive it: the Riccati gains, the x-step's
 /// feed-forward terms, δy and the polish's laws, multipliers, stage treatments and chains
-/// (7·N doubles and 2·N bytes). Every solve writes what it reads, so the axes of a
-/// planner, which solve one after another, share one.
+/// (7·N doubles and 2·N bytes; the projection that starts a vertical solve keeps its pieces in
+/// the gains and δy rows before either is written). Every solve writes what it reads, so the
+/// axes of a planner, which solve one after another, share one.
 #[derive(Debug, Clone)]
 pub struct Workspace<const N: usize> {
     table: GainTable<N>,
@@ -511,7 +512,7 @@ impl<const N: usize> AxisState<N> {
             self.idle(data, false, resumed, carried);
             return &self.info;
         }
-        self.extend_warm_start(data, t, ws);
+        let mut projected = self.extend_warm_start(data, t, ws);
         self.horizon = t;
         if self.tail && exact && self.keep_tail(data, &last, start, stored) {
             return &self.info;
@@ -540,7 +541,19 @@ impl<const N: usize> AxisState<N> {
         // the object (see `extend_warm_start`); the rounds correct it. Resumed, the polish goes
         // on from its carried working set, if the last solve stopped in it.
         if self.settings.polish == Polish::Eager && (!resumed || carried) {
-            match self.try_polish(data, carried, ws) {
+            // A new reference for an axis the projection solves: its optimum without the
+            // position bounds is a nearer first guess than the shifted plan's active set.
+            if warm && !carried {
+                projected = self.start_projected(data, t, ws);
+            }
+            let start = if carried {
+                PolishStart::Carried
+            } else if projected {
+                PolishStart::Prepared
+            } else {
+                PolishStart::Guess
+            };
+            match self.try_polish(data, start, ws) {
                 RoundsEnd::Accepted => return &self.info,
                 // The budget ends the solve in the polish. Its last round's solution, made
                 // bound-respecting, is a better plan to execute than the iterate it started
@@ -604,7 +617,12 @@ impl<const N: usize> AxisState<N> {
                     converged || (stable && fresh)
                 }
             };
-            if polish_now && matches!(self.try_polish(data, false, ws), RoundsEnd::Accepted) {
+            if polish_now
+                && matches!(
+                    self.try_polish(data, PolishStart::Guess, ws),
+                    RoundsEnd::Accepted
+                )
+            {
                 return &self.info;
             }
             if converged {
@@ -765,26 +783,26 @@ impl<const N: usize> AxisState<N> {
     /// Makes the stored iterate cover `t` steps. Entries past the stored horizon repeat the
     /// last velocity, with z on its constraint values and y = 0. A cold start instead starts
     /// from the optimum without position bounds where the position enters the cost linearly
-    /// (β = γ, [`chain::project`]), and otherwise from the rollout that follows the object's
+    /// ([`Self::start_projected`]), and otherwise from the rollout that follows the object's
     /// velocity as closely as the rate and velocity bounds allow (the shape of a bang-bang plan);
     /// it marks the rows that plan leaves on a bound as active with a vanishing multiplier, so
     /// the first polish starts from that active set.
-    fn extend_warm_start(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) {
+    fn extend_warm_start(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
         let from = self.horizon.min(t);
         if from == t {
-            return;
+            return false;
+        }
+        if from == 0 && self.start_projected(data, t, ws) {
+            return true;
         }
         let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
-        let projected = from == 0 && self.cold_projection(data, t, ws);
         let mut v_last = if from == 0 {
             data.velocity
         } else {
             self.x[from - 1]
         };
         for k in from..t {
-            if projected {
-                v_last = fclamp(self.x[k], -vmax, vmax);
-            } else if from == 0 {
+            if from == 0 {
                 let target = data.object_velocity[k].clamp(-vmax, vmax);
                 v_last = target.clamp(v_last - da, v_last + da);
             }
@@ -804,23 +822,13 @@ impl<const N: usize> AxisState<N> {
                 let vals = [v - vprev, v, p];
                 for c in 0..CLASSES {
                     let z = fclamp(vals[c], self.lo[c], self.hi[c]);
-                    // The projection's rate rows are on their bounds where it says, whatever the
-                    // rounding of v_k − v_{k−1}.
-                    let (upper, lower) = if projected && c == RATE {
-                        (
-                            ws.modes[k] == chain::RATE_UPPER,
-                            ws.modes[k] == chain::RATE_LOWER,
-                        )
-                    } else {
-                        (z >= self.hi[c], z <= self.lo[c])
-                    };
                     // A vanishing multiplier: s one ulp past the bound.
                     self.s[c][k] = if from > 0 {
                         z
-                    } else if upper {
-                        self.hi[c].next_up()
-                    } else if lower {
-                        self.lo[c].next_down()
+                    } else if z >= self.hi[c] {
+                        z.next_up()
+                    } else if z <= self.lo[c] {
+                        z.next_down()
                     } else {
                         z
                     };
@@ -828,13 +836,66 @@ impl<const N: usize> AxisState<N> {
             }
             vprev = v;
         }
+        false
     }
 
-    /// The cold plan of an axis whose position enters its cost linearly (β = γ): the exact
-    /// optimum without the position bounds ([`chain::project`]) into `x`, its rate rows'
-    /// activity into `ws.modes`. `false` where it does not apply or does not finish within
-    /// O(T) moves; `x` is then to be written again.
-    fn cold_projection(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
+    /// Starts the iterate from the optimum without position bounds of an axis whose position
+    /// enters its cost linearly ([`Self::projection`]), with the rows it leaves on a bound
+    /// active and a vanishing multiplier, every row weak, and that active set in `ws.modes` for
+    /// the polish (a stage whose ramp ends on the velocity bound pins both rows; one past a
+    /// position bound, that row alone). `false`, and nothing changed but `x`, where the
+    /// projection does not apply.
+    fn start_projected(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
+        if !self.projection(data, t, ws) {
+            return false;
+        }
+        let (lo, hi) = (self.lo, self.hi);
+        let (mut vprev, mut p) = (data.velocity, data.position);
+        for k in 0..t {
+            let v = fclamp(self.x[k], lo[VELOCITY], hi[VELOCITY]);
+            self.x[k] = v;
+            self.strong[k] = 0;
+            p += self.config.dt * v;
+            let vals = [v - vprev, v, p];
+            let mut rows = [None; CLASSES];
+            for c in 0..CLASSES {
+                let z = fclamp(vals[c], lo[c], hi[c]);
+                // The projection's rate rows are on their bounds where it says, whatever the
+                // rounding of v_k − v_{k−1}.
+                let (upper, lower) = if c == RATE {
+                    (
+                        ws.modes[k] == chain::RATE_UPPER,
+                        ws.modes[k] == chain::RATE_LOWER,
+                    )
+                } else {
+                    (z >= hi[c], z <= lo[c])
+                };
+                // A vanishing multiplier: s one ulp past the bound.
+                self.s[c][k] = if upper {
+                    hi[c].next_up()
+                } else if lower {
+                    lo[c].next_down()
+                } else {
+                    z
+                };
+                if upper || lower {
+                    rows[c] = Some((c, upper));
+                }
+            }
+            ws.modes[k] = match rows {
+                [_, _, Some(pin)] => encode_rows([Some(pin), None]),
+                [rate, velocity, None] => encode_rows([rate, velocity]),
+            };
+            vprev = v;
+        }
+        true
+    }
+
+    /// The plan of an axis whose position enters its cost linearly (β = γ): the exact optimum
+    /// without the position bounds ([`chain::project`]) into `x`, its rate rows' activity into
+    /// `ws.modes`. `false` where it does not apply or does not finish within O(T) moves; `x` is
+    /// then to be written again.
+    fn projection(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
         let w = self.config.weights;
         if w.beta != w.gamma {
             return false;
@@ -1127,23 +1188,24 @@ impl<const N: usize> AxisState<N> {
     fn try_polish(
         &mut self,
         data: &AxisData<'_>,
-        carried: bool,
+        start: PolishStart,
         ws: &mut Workspace<N>,
     ) -> RoundsEnd {
         let t = self.horizon;
         let mut h: u32 = SIGNATURE_SEED;
         for k in 0..t {
-            let code = if carried {
-                self.strong[k] >> 4
-            } else {
-                self.guess(k)
+            let code = match start {
+                PolishStart::Guess => self.guess(k),
+                PolishStart::Carried => self.strong[k] >> 4,
+                PolishStart::Prepared => ws.modes[k],
             };
             ws.modes[k] = code;
             h = signature_step(h, code);
         }
         self.guess_signature = h;
-        if carried {
-            // Chains the shift and the new state made inconsistent.
+        if start != PolishStart::Guess {
+            // Chains the shift and the new state made inconsistent, or whose ramps the
+            // projection's rounding left a step off the rate bound.
             self.repair_chains(data.velocity, t, ws);
         }
         // Where the work budget stops the rounds unfinished, the working set they would go on
@@ -1802,6 +1864,17 @@ enum PolishCheck {
     Changed,
     /// The active set has a structure the polish does not resolve: leave it to ADMM.
     GiveUp,
+}
+
+/// Where a polish's first working set comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PolishStart {
+    /// OSQP's guess from the iterate ([`AxisState::guess`]).
+    Guess,
+    /// The working set the budget stopped the last solve's polish in.
+    Carried,
+    /// Already in `Workspace::modes` (the projection's, [`AxisState::start_projected`]).
+    Prepared,
 }
 
 /// How a solve's polish rounds ended.
