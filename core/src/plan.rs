@@ -74,10 +74,10 @@ pub struct PlannerConfig {
     pub object_radius: f64,
     /// Work one plan may spend on its six axis solves together, in the iteration equivalents
     /// of [`Settings::work_budget`] (an ADMM iteration or check 1, a polish round 2). Before
-    /// the solves, the budget is granted: from 2·[`AXES`] = 12 on, one polish round (2) to
-    /// each axis; below, all but one round to the vertical axis (the catch's), and the round
-    /// left to the other axis that has waited longest for work (the solve order breaking
-    /// ties), so each of them gets it at least once in five plans. Each axis in turn may then
+    /// the solves, the budget is granted one polish round (2) at a time: to the vertical axis
+    /// (the catch's) first, then to the other axes that have waited longest for work (the solve
+    /// order breaking ties), so from 2·[`AXES`] = 12 on each axis has its round, and below each
+    /// gets one at least once in five plans. Each axis in turn may then
     /// use what the axes before it left, less the grants of the axes after it, and never more
     /// than `settings.work_budget`; so a plan's solves cost at most this many units, whatever
     /// the data. An axis that runs out ends with [`crate::qp::Status::MaxIterations`] (one
@@ -146,9 +146,6 @@ const MIN_WORK_BUDGET: u32 = 2 * POLISH_ROUND_WORK;
 
 /// The axis whose plan is the catch's: granted work first ([`PlannerConfig::work_budget`]).
 const VERTICAL: usize = 2;
-
-/// The smallest [`PlannerConfig::work_budget`] that grants every axis a polish round.
-const FULL_GRANTS: u32 = POLISH_ROUND_WORK * AXES as u32;
 
 impl PlannerConfig {
     /// The QP configuration of axis `i` (0–5).
@@ -641,9 +638,8 @@ impl<const N: usize> Planner<N> {
     }
 
     /// The work of `budget` granted to each axis (module docs of
-    /// [`PlannerConfig::work_budget`]): a polish round each from [`FULL_GRANTS`] on; below, all
-    /// but one round to the vertical axis and that round to the other axis that has waited
-    /// longest (ties in solve order).
+    /// [`PlannerConfig::work_budget`]): a polish round each while the budget lasts, the
+    /// vertical axis first, then by longest wait (ties in solve order).
     fn grants(&self, budget: u32) -> [u32; AXES] {
         // Sorted by (not vertical, longest wait, solve order).
         let mut order: [(bool, u8, usize, usize); AXES] = core::array::from_fn(|n| {
@@ -654,16 +650,11 @@ impl<const N: usize> Planner<N> {
         let mut grants = [0; AXES];
         let mut left = budget;
         for (.., i) in order {
-            let grant = if i == VERTICAL && budget < FULL_GRANTS {
-                budget.saturating_sub(POLISH_ROUND_WORK)
-            } else {
-                POLISH_ROUND_WORK
-            };
-            if left < grant {
+            if left < POLISH_ROUND_WORK {
                 break;
             }
-            grants[i] = grant;
-            left -= grant;
+            grants[i] = POLISH_ROUND_WORK;
+            left -= POLISH_ROUND_WORK;
         }
         grants
     }

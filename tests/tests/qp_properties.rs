@@ -630,8 +630,9 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
         }
         let k = converged_at.expect("the budgeted solve converges over plans");
         println!("budget {budget}: the cold solve converged in plan {k}");
-        // Measured: plan 0 at the catcher's budget, plan 4 at 6.
-        assert!(k <= 6, "budget {budget}: {k}");
+        // Measured: plan 0 at the catcher's budget; plan 2 at 6, one round each for the vertical
+        // axis and two others a plan (plan 4 while the vertical one was granted two).
+        assert!(k <= 3, "budget {budget}: {k}");
     }
     // Less than two polish rounds (the vertical axis's and one more) is refused, naming the field.
     let e = Planner::<CAP>::new(PlannerConfig {
