@@ -15,8 +15,8 @@ const STRONG_BITS: u8 = (1 << CLASSES) - 1;
 const RAMP_WINDOW: usize = 12;
 /// Most active-set corrections of the first [`RAMP_WINDOW`] stages within one polish round.
 const PREFIX_ROUNDS: usize = 4;
-/// Pieces the cold projection may move per stage on average before it gives up (it moves
-/// about one).
+/// Pieces the projection may move per stage on average before it gives up (it moves about
+/// one).
 const CHAIN_MOVES_PER_STAGE: usize = 8;
 
 /// Residuals and the norms OSQP scales its tolerances with.
@@ -33,9 +33,9 @@ struct Residuals {
 
 /// The memory of one solve that does not outlive it: the Riccati gains, the x-step's
 /// feed-forward terms, δy and the polish's laws, multipliers, stage treatments and chains
-/// (7·N doubles and 2·N bytes; the projection that starts a vertical solve keeps its pieces in
-/// the gains and δy rows before either is written). Every solve writes what it reads, so the
-/// axes of a planner, which solve one after another, share one.
+/// (7·N doubles and 2·N bytes; the projection that starts a vertical solve keeps its plan in
+/// `kappa` and its pieces in the gains and δy rows before any of them is written). Every solve
+/// writes what it reads, so the axes of a planner, which solve one after another, share one.
 #[derive(Debug, Clone)]
 pub struct Workspace<const N: usize> {
     table: GainTable<N>,
@@ -537,9 +537,10 @@ impl<const N: usize> AxisState<N> {
 
         let mut last_polish_signature = None;
         let mut previous_signature = None;
-        // Cold, the first guess is the active set of the bound-respecting rollout that follows
-        // the object (see `extend_warm_start`); the rounds correct it. Resumed, the polish goes
-        // on from its carried working set, if the last solve stopped in it.
+        // Cold, the first guess is the active set of the projection or of the bound-respecting
+        // rollout that follows the object (see `extend_warm_start`); the rounds correct it.
+        // Resumed, the polish goes on from its carried working set, if the last solve stopped
+        // in it.
         if self.settings.polish == Polish::Eager && (!resumed || carried) {
             // A new reference for an axis the projection solves: its optimum without the
             // position bounds is a nearer first guess than the shifted plan's active set.
@@ -843,7 +844,7 @@ impl<const N: usize> AxisState<N> {
     /// enters its cost linearly ([`Self::projection`]), with the rows it leaves on a bound
     /// active and a vanishing multiplier, every row weak, and that active set in `ws.modes` for
     /// the polish (a stage whose ramp ends on the velocity bound pins both rows; one past a
-    /// position bound, that row alone). `false`, and nothing changed but `x`, where the
+    /// position bound, that row alone). `false`, and the iterate unchanged, where the
     /// projection does not apply.
     fn start_projected(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
         if !self.projection(data, t, ws) {
@@ -852,7 +853,7 @@ impl<const N: usize> AxisState<N> {
         let (lo, hi) = (self.lo, self.hi);
         let (mut vprev, mut p) = (data.velocity, data.position);
         for k in 0..t {
-            let v = fclamp(self.x[k], lo[VELOCITY], hi[VELOCITY]);
+            let v = fclamp(ws.kappa[k], lo[VELOCITY], hi[VELOCITY]);
             self.x[k] = v;
             self.strong[k] = 0;
             p += self.config.dt * v;
@@ -892,9 +893,9 @@ impl<const N: usize> AxisState<N> {
     }
 
     /// The plan of an axis whose position enters its cost linearly (β = γ): the exact optimum
-    /// without the position bounds ([`chain::project`]) into `x`, its rate rows' activity into
-    /// `ws.modes`. `false` where it does not apply or does not finish within O(T) moves; `x` is
-    /// then to be written again.
+    /// without the position bounds ([`chain::project`]) into `ws.kappa` (so that a warm start
+    /// survives a projection that gives up), its rate rows' activity into `ws.modes`. `false`
+    /// where it does not apply or does not finish within O(T) moves.
     fn projection(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
         let w = self.config.weights;
         if w.beta != w.gamma {
@@ -905,14 +906,14 @@ impl<const N: usize> AxisState<N> {
         let mut sum = 0.0;
         for k in (0..t).rev() {
             sum += data.object_position[k];
-            self.x[k] = data.object_velocity[k] + gain * sum;
+            ws.kappa[k] = data.object_velocity[k] + gain * sum;
         }
         let bounds = chain::ChainBounds {
             rate: self.hi[RATE],
             velocity: self.hi[VELOCITY],
         };
         chain::project(
-            &mut self.x[..t],
+            &mut ws.kappa[..t],
             &mut ws.modes[..t],
             data.velocity,
             bounds,
