@@ -163,6 +163,18 @@ pub(crate) fn polish_backward(
     record: usize,
     recorded: &mut CostToGo,
 ) -> bool {
+    // One length for every array, so the loop indexes them without checks.
+    let n = vo.len();
+    if po.len() < n || kp.len() < n || kv.len() < n || kappa.len() < n || chain.len() < n {
+        return false;
+    }
+    let (po, kp, kv, kappa, chain) = (
+        &po[..n],
+        &mut kp[..n],
+        &mut kv[..n],
+        &mut kappa[..n],
+        &mut chain[..n],
+    );
     let tol = 1e-9 * (1.0 + v_now.abs());
     let mut consistent = true;
     let w = &config.weights;
@@ -177,7 +189,7 @@ pub(crate) fn polish_backward(
         // The velocity the current stage must take because of a Double further on.
         mut required,
     } = tail;
-    for k in (0..vo.len()).rev() {
+    for k in (0..n).rev() {
         // Fold in the position cost of p_{k+1}: ½c_p p² − βp_o p.
         let (t_pp, t_pv, t_vv) = (p_pp + c_p, p_pv, p_vv);
         let (tq_p, tq_v) = (q_p + w.beta * po[k], q_v);

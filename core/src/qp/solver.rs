@@ -298,7 +298,7 @@ impl<const N: usize> AxisState<N> {
             self.cold_start();
             return;
         }
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let (mut p, mut v) = self.start;
         for &u in &self.x[..steps] {
             p += self.config.dt * u;
@@ -367,25 +367,38 @@ impl<const N: usize> AxisState<N> {
             // z = Π_old(s) is within `tol` of an old bound exactly when s is.
             let (top, bottom) = (old_hi - tol, old_lo + tol);
             let (lo, hi) = (self.lo[c], self.hi[c]);
-            let mut outside = false;
-            for k in 0..rows {
-                let s = self.s[c][k];
+            // Most rows are within both bounds' tolerances: their range alone says whether one
+            // is now outside, in a scan without branches.
+            let (least, most) = range(&self.s[c][..rows]);
+            if least > bottom && most < top {
+                if least < lo || most > hi {
+                    self.exact = false;
+                }
+                continue;
+            }
+            // The other rows' range, for whether one of them is now outside.
+            let (mut least, mut most) = (f64::INFINITY, f64::NEG_INFINITY);
+            let mut moved_any = false;
+            let x = &mut self.x[..rows];
+            for (k, slot) in self.s[c][..rows].iter_mut().enumerate() {
+                let s = *slot;
                 let (z, moved) = if s >= top {
                     (fmin(s, old_hi), hi)
                 } else if s <= bottom {
                     (fmax(s, old_lo), lo)
                 } else {
-                    outside |= (s < lo) | (s > hi);
+                    least = fmin(least, s);
+                    most = fmax(most, s);
                     continue;
                 };
-                self.exact = false;
+                moved_any = true;
                 // y/ρ = s − z stays.
-                self.s[c][k] = moved + (s - z);
+                *slot = moved + (s - z);
                 if c == VELOCITY {
-                    self.x[k] = moved;
+                    x[k] = moved;
                 }
             }
-            if outside {
+            if moved_any || least < lo || most > hi {
                 self.exact = false;
             }
         }
@@ -512,8 +525,17 @@ impl<const N: usize> AxisState<N> {
             self.idle(data, false, resumed, carried);
             return &self.info;
         }
-        let mut projected = self.extend_warm_start(data, t, ws);
+        let started = self.extend_warm_start(data, t, ws);
+        let mut projected = started == WarmStart::Projected;
         self.horizon = t;
+        // The cold rollout's rows are written where the solve goes on past a polish that
+        // starts from its guess, or has none.
+        let eager = self.settings.polish == Polish::Eager && (!resumed || carried);
+        let mut rows_pending = started == WarmStart::RolledOut;
+        if rows_pending && !eager {
+            self.write_rollout_rows(data);
+            rows_pending = false;
+        }
         if self.tail && exact && self.keep_tail(data, &last, start, stored) {
             return &self.info;
         }
@@ -541,7 +563,7 @@ impl<const N: usize> AxisState<N> {
         // rollout that follows the object (see `extend_warm_start`); the rounds correct it.
         // Resumed, the polish goes on from its carried working set, if the last solve stopped
         // in it.
-        if self.settings.polish == Polish::Eager && (!resumed || carried) {
+        if eager {
             // A new reference for an axis the projection solves: its optimum without the
             // position bounds is a nearer first guess than the shifted plan's active set.
             if warm && !carried {
@@ -551,10 +573,16 @@ impl<const N: usize> AxisState<N> {
                 PolishStart::Carried
             } else if projected {
                 PolishStart::Prepared
+            } else if rows_pending {
+                PolishStart::RolledOut
             } else {
                 PolishStart::Guess
             };
-            match self.try_polish(data, start, ws) {
+            let end = self.try_polish(data, start, ws);
+            if rows_pending && !matches!(end, RoundsEnd::Accepted) {
+                self.write_rollout_rows(data);
+            }
+            match end {
                 RoundsEnd::Accepted => return &self.info,
                 // The budget ends the solve in the polish. Its last round's solution, made
                 // bound-respecting, is a better plan to execute than the iterate it started
@@ -670,7 +698,7 @@ impl<const N: usize> AxisState<N> {
         start: (f64, f64),
         stored: usize,
     ) -> bool {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let dt = self.config.dt;
         let w = self.config.weights;
         let c_p = w.beta - w.gamma;
@@ -728,7 +756,7 @@ impl<const N: usize> AxisState<N> {
     /// The next solve starts as this one would have: from the same kind of warm start, and a
     /// rollout again from its own state (so a cold one writes no rows here).
     fn idle(&mut self, data: &AxisData<'_>, warm: bool, resumed: bool, carried: bool) {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let dt = self.config.dt;
         let w = self.config.weights;
         let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
@@ -788,13 +816,19 @@ impl<const N: usize> AxisState<N> {
     /// velocity as closely as the rate and velocity bounds allow (the shape of a bang-bang plan);
     /// it marks the rows that plan leaves on a bound as active with a vanishing multiplier, so
     /// the first polish starts from that active set.
-    fn extend_warm_start(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
+    fn extend_warm_start(
+        &mut self,
+        data: &AxisData<'_>,
+        t: usize,
+        ws: &mut Workspace<N>,
+    ) -> WarmStart {
+        let t = t.min(N);
         let from = self.horizon.min(t);
         if from == t {
-            return false;
+            return WarmStart::Extended;
         }
         if from == 0 && self.start_projected(data, t, ws) {
-            return true;
+            return WarmStart::Projected;
         }
         let (da, vmax) = (self.hi[RATE], self.hi[VELOCITY]);
         let mut v_last = if from == 0 {
@@ -802,10 +836,11 @@ impl<const N: usize> AxisState<N> {
         } else {
             self.x[from - 1]
         };
+        let vo = &data.object_velocity[..t];
         for k in from..t {
             if from == 0 {
-                let target = data.object_velocity[k].clamp(-vmax, vmax);
-                v_last = target.clamp(v_last - da, v_last + da);
+                let target = fclamp(vo[k], -vmax, vmax);
+                v_last = fclamp(target, v_last - da, v_last + da);
             }
             self.x[k] = v_last;
             // Cold, every row weak; added stages are free in a carried working set.
@@ -816,28 +851,68 @@ impl<const N: usize> AxisState<N> {
             };
         }
         let (mut vprev, mut p) = (data.velocity, data.position);
+        if from == 0 {
+            // The guess the rollout's rows would give, without writing them: the polish
+            // rounds read only the working set, and most cold solves end in them.
+            for k in 0..t {
+                let v = self.x[k];
+                p += self.config.dt * v;
+                let (rows, at_bound) = self.rollout_rows([v - vprev, v, p]);
+                ws.modes[k] = if at_bound { self.guess_from(k, rows) } else { 0 };
+                vprev = v;
+            }
+            return WarmStart::RolledOut;
+        }
         for k in 0..t {
             let v = self.x[k];
             p += self.config.dt * v;
             if k >= from {
                 let vals = [v - vprev, v, p];
                 for c in 0..CLASSES {
-                    let z = fclamp(vals[c], self.lo[c], self.hi[c]);
-                    // A vanishing multiplier: s one ulp past the bound.
-                    self.s[c][k] = if from > 0 {
-                        z
-                    } else if z >= self.hi[c] {
-                        z.next_up()
-                    } else if z <= self.lo[c] {
-                        z.next_down()
-                    } else {
-                        z
-                    };
+                    self.s[c][k] = fclamp(vals[c], self.lo[c], self.hi[c]);
                 }
             }
             vprev = v;
         }
-        false
+        WarmStart::Extended
+    }
+
+    /// The rows s of a cold rollout's stage with constraint values `vals`: on the values, with
+    /// a vanishing multiplier (s one ulp past the bound) where a row is on its bound, which
+    /// the second value says of some row.
+    #[inline(always)]
+    fn rollout_rows(&self, vals: [f64; CLASSES]) -> ([f64; CLASSES], bool) {
+        let mut at_bound = false;
+        let mut rows = vals;
+        for c in 0..CLASSES {
+            let z = fclamp(vals[c], self.lo[c], self.hi[c]);
+            rows[c] = if z >= self.hi[c] {
+                at_bound = true;
+                z.next_up()
+            } else if z <= self.lo[c] {
+                at_bound = true;
+                z.next_down()
+            } else {
+                z
+            };
+        }
+        (rows, at_bound)
+    }
+
+    /// Writes the rows of the cold rollout in `x` ([`Self::rollout_rows`]), which
+    /// [`Self::extend_warm_start`] left for a solve that goes on past its polish.
+    fn write_rollout_rows(&mut self, data: &AxisData<'_>) {
+        let t = self.horizon.min(N);
+        let (mut vprev, mut p) = (data.velocity, data.position);
+        for k in 0..t {
+            let v = self.x[k];
+            p += self.config.dt * v;
+            let (rows, _) = self.rollout_rows([v - vprev, v, p]);
+            for c in 0..CLASSES {
+                self.s[c][k] = rows[c];
+            }
+            vprev = v;
+        }
     }
 
     /// Starts the iterate from the optimum without position bounds of an axis whose position
@@ -847,6 +922,7 @@ impl<const N: usize> AxisState<N> {
     /// position bound, that row alone). `false`, and the iterate unchanged, where the
     /// projection does not apply.
     fn start_projected(&mut self, data: &AxisData<'_>, t: usize, ws: &mut Workspace<N>) -> bool {
+        let t = t.min(N);
         if !self.projection(data, t, ws) {
             return false;
         }
@@ -984,7 +1060,7 @@ impl<const N: usize> AxisState<N> {
 
     /// Primal and dual residuals of the current iterate (`check_termination`).
     fn residuals(&mut self, data: &AxisData<'_>) -> Residuals {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let dt = self.config.dt;
         let mut prim = [0.0_f64; CLASSES];
         let mut ax_norm = [0.0_f64; CLASSES];
@@ -1023,7 +1099,7 @@ impl<const N: usize> AxisState<N> {
         z_norm: [f64; CLASSES],
         y: impl Fn(usize) -> (f64, f64, f64),
     ) -> Residuals {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let w = self.config.weights;
         let dt = self.config.dt;
         let c_p = w.beta - w.gamma;
@@ -1074,7 +1150,7 @@ impl<const N: usize> AxisState<N> {
     /// iteration): ‖Aᵀδy‖∞ ≤ ε‖δy‖∞ and uᵀδy₊ + lᵀδy₋ < −ε‖δy‖∞, bounds shifted by the
     /// constant parts of the rows (v_now in the first rate row, p_now in the position rows).
     fn primal_infeasible(&self, data: &AxisData<'_>, ws: &Workspace<N>) -> bool {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let dt = self.config.dt;
         let dy = &ws.scratch;
         let mut dy_norm = 0.0_f64;
@@ -1150,18 +1226,21 @@ impl<const N: usize> AxisState<N> {
     /// bounds, on the side it is out.
     #[inline(always)]
     fn guess(&self, k: usize) -> u8 {
+        self.guess_from(k, [self.s[RATE][k], self.s[VELOCITY][k], self.s[POSITION][k]])
+    }
+
+    /// [`Self::guess`] of stage `k` with rows `s`.
+    #[inline(always)]
+    fn guess_from(&self, k: usize, s: [f64; CLASSES]) -> u8 {
         // Most stages are free: every s within its bounds.
-        let outside = (0..CLASSES).any(|c| {
-            let s = self.s[c][k];
-            s < self.lo[c] || s > self.hi[c]
-        });
+        let outside = (0..CLASSES).any(|c| s[c] < self.lo[c] || s[c] > self.hi[c]);
         if !outside {
             return 0;
         }
         let mut best = 0;
         let mut best_y = 0.0;
         for c in 0..CLASSES {
-            let s = self.s[c][k];
+            let s = s[c];
             let d = s - fclamp(s, self.lo[c], self.hi[c]);
             if d != 0.0 {
                 let y = libm::fabs(self.rho_at(c, k) * d);
@@ -1192,19 +1271,19 @@ impl<const N: usize> AxisState<N> {
         start: PolishStart,
         ws: &mut Workspace<N>,
     ) -> RoundsEnd {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let mut h: u32 = SIGNATURE_SEED;
         for k in 0..t {
             let code = match start {
                 PolishStart::Guess => self.guess(k),
                 PolishStart::Carried => self.strong[k] >> 4,
-                PolishStart::Prepared => ws.modes[k],
+                PolishStart::Prepared | PolishStart::RolledOut => ws.modes[k],
             };
             ws.modes[k] = code;
             h = signature_step(h, code);
         }
         self.guess_signature = h;
-        if start != PolishStart::Guess {
+        if start != PolishStart::Guess && start != PolishStart::RolledOut {
             // Chains the shift and the new state made inconsistent, or whose ramps the
             // projection's rounding left a step off the rate bound.
             self.repair_chains(data.velocity, t, ws);
@@ -1267,7 +1346,7 @@ impl<const N: usize> AxisState<N> {
     /// keeps only its velocity row.
     /// Only the first `end` stages are looked at and changed.
     fn repair_chains(&mut self, v_now: f64, end: usize, ws: &mut Workspace<N>) {
-        let t = end;
+        let t = end.min(N);
         let (lo, hi) = (self.lo, self.hi);
         for k in 0..t {
             let Stage::Double {
@@ -1353,7 +1432,7 @@ impl<const N: usize> AxisState<N> {
     /// the first [`RAMP_WINDOW`] stages is corrected on its own against the cost-to-go of the
     /// rest ([`AxisState::prefix_search`]).
     fn polish_solve(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let dt = self.config.dt;
         if !self.polish_laws(data, t, CostToGo::ZERO, ws) {
             // Nothing to roll out: the caller repairs the active set and solves again.
@@ -1465,7 +1544,11 @@ impl<const N: usize> AxisState<N> {
         end: usize,
         tail: Option<(f64, (f64, f64))>,
     ) -> PolishCheck {
-        let t = end;
+        let t = end.min(N);
+        if t > N {
+            return PolishCheck::GiveUp;
+        }
+        let (vo, po) = (&data.object_velocity[..t], &data.object_position[..t]);
         let dt = self.config.dt;
         let w = self.config.weights;
         let c_p = w.beta - w.gamma;
@@ -1496,8 +1579,8 @@ impl<const N: usize> AxisState<N> {
         // An open chain: (top stage, y_rate of the stage after the top).
         let mut open: Option<(usize, f64)> = None;
         for k in (0..t).rev() {
-            s += c_p * p_next - w.beta * data.object_position[k];
-            let grad = w.alpha * (ws.kappa[k] - data.object_velocity[k]) + dt * s;
+            s += c_p * p_next - w.beta * po[k];
+            let grad = w.alpha * (ws.kappa[k] - vo[k]) + dt * s;
             grad_norm = fmax(grad_norm, grad.abs());
             p_next -= dt * ws.kappa[k];
             let g = grad + dt * s_y;
@@ -1713,7 +1796,8 @@ impl<const N: usize> AxisState<N> {
     /// Installs the polished solution: x = velocities, y = multipliers (wrong-signed ones
     /// within tolerance clipped to zero), z = constraint values.
     fn polish_accept(&mut self, data: &AxisData<'_>, viol: f64, dual: f64, ws: &mut Workspace<N>) {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
+        let (vo, po) = (&data.object_velocity[..t], &data.object_position[..t]);
         let dt = self.config.dt;
         let w = self.config.weights;
         let mut cost = 0.0;
@@ -1722,7 +1806,7 @@ impl<const N: usize> AxisState<N> {
             let u = ws.kappa[k];
             self.x[k] = u;
             p += dt * u;
-            cost += stage_cost(&w, u, data.object_velocity[k], p, data.object_position[k]);
+            cost += stage_cost(&w, u, vo[k], p, po[k]);
             let vals = [u - vprev, u, p];
             vprev = u;
             let code = ws.modes[k];
@@ -1765,7 +1849,7 @@ impl<const N: usize> AxisState<N> {
     /// backward sweep (the dual residual, from the multipliers the forward one left in
     /// `ws.scratch`) instead of [`Self::residuals`]' two after a separate rollout.
     fn project_residuals(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> Residuals {
-        let t = self.horizon;
+        let t = self.horizon.min(N);
         let dt = self.config.dt;
         let (lo, hi) = (self.lo, self.hi);
         let (da, vmax) = (hi[RATE], hi[VELOCITY]);
@@ -1828,6 +1912,28 @@ pub(crate) fn fmax(m: f64, x: f64) -> f64 {
     if x > m { x } else { m }
 }
 
+/// The least and the largest of `values` (NaN skipped; ±∞ reversed if empty), in four
+/// independent lanes so the scan is not one long chain of dependent comparisons.
+fn range(values: &[f64]) -> (f64, f64) {
+    let mut least = [f64::INFINITY; 4];
+    let mut most = [f64::NEG_INFINITY; 4];
+    let mut quads = values.chunks_exact(4);
+    for quad in &mut quads {
+        for l in 0..4 {
+            least[l] = fmin(least[l], quad[l]);
+            most[l] = fmax(most[l], quad[l]);
+        }
+    }
+    for &v in quads.remainder() {
+        least[0] = fmin(least[0], v);
+        most[0] = fmax(most[0], v);
+    }
+    (
+        fmin(fmin(least[0], least[1]), fmin(least[2], least[3])),
+        fmax(fmax(most[0], most[1]), fmax(most[2], most[3])),
+    )
+}
+
 /// min(m, x) for `m` never NaN, the counterpart of [`fmax`].
 #[inline(always)]
 fn fmin(m: f64, x: f64) -> f64 {
@@ -1876,6 +1982,21 @@ enum PolishStart {
     Carried,
     /// Already in `Workspace::modes` (the projection's, [`AxisState::start_projected`]).
     Prepared,
+    /// Already in `Workspace::modes`: the guess of the cold rollout's rows, which are not
+    /// written ([`AxisState::extend_warm_start`]).
+    RolledOut,
+}
+
+/// How [`AxisState::extend_warm_start`] started the iterate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum WarmStart {
+    /// From the stored solution, extended to the horizon.
+    Extended,
+    /// Cold, from the projection ([`AxisState::start_projected`]).
+    Projected,
+    /// Cold, from the rollout that follows the object, its guess in `Workspace::modes` and
+    /// its rows not written ([`AxisState::write_rollout_rows`]).
+    RolledOut,
 }
 
 /// How a solve's polish rounds ended.
