@@ -858,7 +858,11 @@ impl<const N: usize> AxisState<N> {
                 let v = self.x[k];
                 p += self.config.dt * v;
                 let (rows, at_bound) = self.rollout_rows([v - vprev, v, p]);
-                ws.modes[k] = if at_bound { self.guess_from(k, rows) } else { 0 };
+                ws.modes[k] = if at_bound {
+                    self.guess_from(k, rows)
+                } else {
+                    0
+                };
                 vprev = v;
             }
             return WarmStart::RolledOut;
@@ -1226,7 +1230,10 @@ impl<const N: usize> AxisState<N> {
     /// bounds, on the side it is out.
     #[inline(always)]
     fn guess(&self, k: usize) -> u8 {
-        self.guess_from(k, [self.s[RATE][k], self.s[VELOCITY][k], self.s[POSITION][k]])
+        self.guess_from(
+            k,
+            [self.s[RATE][k], self.s[VELOCITY][k], self.s[POSITION][k]],
+        )
     }
 
     /// [`Self::guess`] of stage `k` with rows `s`.
@@ -1322,7 +1329,11 @@ impl<const N: usize> AxisState<N> {
                 continue;
             }
             solved = true;
-            match self.polish_check(data, ws, self.horizon, None) {
+            let check = match self.free_check(data, ws) {
+                Some(check) => check,
+                None => self.polish_check(data, ws, self.horizon, None),
+            };
+            match check {
                 PolishCheck::Accept { viol, dual } => {
                     self.polish_accept(data, viol, dual, ws);
                     return RoundsEnd::Accepted;
@@ -1752,6 +1763,53 @@ impl<const N: usize> AxisState<N> {
                 dual: dual_max,
             }
         }
+    }
+
+    /// [`Self::polish_check`] of an empty working set (the unconstrained optimum, e.g. of a held
+    /// axis), in two light sweeps: with no active row there is no multiplier to recover or
+    /// check, so it accepts exactly where no row is violated beyond tolerance, with the same
+    /// figures (and the same gradient scale for later checks). `None` where some stage is
+    /// active or some row is violated: the full check decides.
+    fn free_check(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> Option<PolishCheck> {
+        let t = self.horizon.min(N);
+        if ws.modes[..t].iter().any(|&m| m != 0) {
+            return None;
+        }
+        let (vo, po) = (&data.object_velocity[..t], &data.object_position[..t]);
+        let dt = self.config.dt;
+        let w = self.config.weights;
+        let c_p = w.beta - w.gamma;
+        let eps_prim = self.settings.eps_abs + self.settings.eps_rel * ws.polish_scale;
+        let (lo, hi) = (self.lo, self.hi);
+        let mut viol_max = 0.0_f64;
+        let (mut p, mut vprev) = (data.position, data.velocity);
+        for &u in &ws.kappa[..t] {
+            p += dt * u;
+            let vals = [u - vprev, u, p];
+            vprev = u;
+            let mut most = 0.0_f64;
+            for c in 0..CLASSES {
+                most = fmax(fmax(most, lo[c] - vals[c]), vals[c] - hi[c]);
+            }
+            viol_max = fmax(viol_max, most);
+        }
+        if viol_max > eps_prim {
+            return None;
+        }
+        // The stationarity terms' scale, as the full check's backward sweep finds it.
+        let (mut p_next, mut s) = (ws.polish_end, 0.0);
+        let mut grad_norm = 0.0_f64;
+        for k in (0..t).rev() {
+            s += c_p * p_next - w.beta * po[k];
+            let grad = w.alpha * (ws.kappa[k] - vo[k]) + dt * s;
+            grad_norm = fmax(grad_norm, grad.abs());
+            p_next -= dt * ws.kappa[k];
+        }
+        ws.dual_scale = grad_norm;
+        Some(PolishCheck::Accept {
+            viol: viol_max,
+            dual: 0.0,
+        })
     }
 
     /// A free stage `k` runs over its rate bound (the side `upper`): the ramp the pin starts
@@ -2242,5 +2300,78 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The empty working set's check decides as the full one: over seeded held and tracking
+    /// axes, some within their bounds and some driven past them, it accepts exactly where the
+    /// full check does, with the same figures and gradient scale, and otherwise leaves the
+    /// decision to it (which then corrects the working set).
+    #[test]
+    fn the_free_check_decides_as_the_full_check() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut accepted, mut left) = (0, 0);
+        for case in 0..300 {
+            let t = 20 + (uniform() * 380.0) as usize;
+            let config = AxisConfig {
+                weights: Weights::PAPER_XY,
+                limits: AxisLimits {
+                    position_min: -0.5 - uniform(),
+                    position_max: 0.5 + uniform(),
+                    velocity_max: 0.2 + 2.0 * uniform(),
+                    acceleration_max: 1.0 + 20.0 * uniform(),
+                },
+                dt: if case % 2 == 0 { 1e-3 } else { 4e-3 },
+            };
+            // Held (zero reference) or tracking a drifting point; the state near rest or not.
+            let scale = if case % 3 == 0 { 0.0 } else { 0.3 * uniform() };
+            let drift = uniform() - 0.5;
+            let (mut vo, mut po) = ([0.0; 400], [0.0; 400]);
+            for k in 0..t {
+                vo[k] = scale * drift;
+                po[k] = scale * (1.0 + drift * k as f64 * config.dt);
+            }
+            let moving = if case % 4 == 0 { 1.0 } else { 1e-3 };
+            let data = AxisData {
+                position: moving * (uniform() - 0.5),
+                velocity: moving * (uniform() - 0.5),
+                object_velocity: &vo[..t],
+                object_position: &po[..t],
+            };
+            let mut state = AxisState::<400>::new(config, Settings::default()).unwrap();
+            state.horizon = t;
+            let mut ws = Workspace::new();
+            ws.modes[..t].fill(0);
+            assert!(state.polish_solve(&data, &mut ws), "case {case}");
+            let mut full_ws = ws.clone();
+            let full = state.clone().polish_check(&data, &mut full_ws, t, None);
+            match (state.free_check(&data, &mut ws), full) {
+                (
+                    Some(PolishCheck::Accept { viol, dual }),
+                    PolishCheck::Accept {
+                        viol: full_viol,
+                        dual: full_dual,
+                    },
+                ) => {
+                    assert_eq!((viol, dual), (full_viol, full_dual), "case {case}");
+                    assert_eq!(ws.dual_scale, full_ws.dual_scale, "case {case}");
+                    accepted += 1;
+                }
+                (None, PolishCheck::Changed) => left += 1,
+                (free, _) => panic!(
+                    "case {case}: the free check {} where the full one does not",
+                    if free.is_some() { "accepts" } else { "defers" }
+                ),
+            }
+        }
+        assert!(
+            accepted >= 30 && left >= 30,
+            "{accepted} accepted, {left} left"
+        );
     }
 }
