@@ -1713,6 +1713,23 @@ impl<const N: usize> AxisState<N> {
                 }
                 continue;
             }
+            if is_single_pin(code) && most <= eps_prim {
+                // The common active stage, one row pinned and nothing violated: kept unless
+                // its multiplier has the wrong sign (as below, in fewer steps).
+                let (class, upper) = (usize::from((code - 1) / 2), (code - 1) % 2 == 1);
+                let y = ws.scratch[class][k];
+                let wrong = (if upper { -y } else { y }) * if class == POSITION { dt } else { 1.0 };
+                dual_max = fmax(dual_max, wrong);
+                let new_code = if wrong > eps_dual && (class == RATE || !rates_only) {
+                    changed = true;
+                    0
+                } else {
+                    code
+                };
+                prefix_kept &= new_code == code;
+                ws.modes[k] = new_code;
+                continue;
+            }
             let active = active_rows(decode(code, &self.lo, &self.hi));
             // Wrong-signed multipliers of the active rows (OSQP: y ≥ 0 upper, y ≤ 0 lower).
             let mut keep = [None; 2];
@@ -2166,6 +2183,11 @@ fn ramp_peak(
 }
 
 /// Whether `code` pins the rate row alone.
+/// One row pinned ([`encode_pin`]'s codes).
+fn is_single_pin(code: u8) -> bool {
+    (1..=6).contains(&code)
+}
+
 fn is_rate_pin(code: u8) -> bool {
     code == encode_pin(RATE, false) || code == encode_pin(RATE, true)
 }
