@@ -813,9 +813,10 @@ impl<const N: usize> AxisState<N> {
     /// last velocity, with z on its constraint values and y = 0. A cold start instead starts
     /// from the optimum without position bounds where the position enters the cost linearly
     /// ([`Self::start_projected`]), and otherwise from the rollout that follows the object's
-    /// velocity as closely as the rate and velocity bounds allow (the shape of a bang-bang plan);
-    /// it marks the rows that plan leaves on a bound as active with a vanishing multiplier, so
-    /// the first polish starts from that active set.
+    /// velocity as closely as the rate and velocity bounds allow (the shape of a bang-bang plan):
+    /// the rows that plan leaves on a bound are the first polish's active set, put in
+    /// `ws.modes`, and its rows (with a vanishing multiplier on those) are written only for a
+    /// solve that goes on past the polish ([`Self::write_rollout_rows`]).
     fn extend_warm_start(
         &mut self,
         data: &AxisData<'_>,
