@@ -480,6 +480,48 @@ impl<const N: usize> Planner<N> {
         &self.plan
     }
 
+    /// `true` while no plan has been made since [`Self::reset`] (or since the planner was made),
+    /// so the next plan is cold.
+    pub fn is_cold(&self) -> bool {
+        self.last_time.is_none() && !self.primed
+    }
+
+    /// Plans `object` as [`Self::plan_with`] at time 0 from `pose` and `twist`, then forgets
+    /// it: the planner is left as it was, and its next plan is the same to the bit as without
+    /// the warm-up. Run on the ticks before a catch, it keeps the planner's code in the
+    /// caches and its branch predictors trained, so that the catch's first plan costs a warm
+    /// plan's time; a short flight keeps the warm-up itself cheap. Returns the warmed-up plan
+    /// (for warming up what follows a plan), or `None` without planning unless the planner is
+    /// cold ([`Self::is_cold`]): a warm start cannot be kept through a warm-up.
+    pub fn warm_up_with(
+        &mut self,
+        pose: &Pose,
+        twist: &Twist,
+        object: &Ballistic,
+        bounds: &mut impl AxisBoundsHook,
+    ) -> Option<Plan> {
+        if !self.is_cold() {
+            return None;
+        }
+        // A cold plan writes the per-stage arrays it reads, the solvers' and the workspace's
+        // (`AxisState::cold_start`): the rest is kept here and put back.
+        let axes = self.solvers.each_ref().map(|s| s.scalars());
+        let ws = self.workspace.scalars();
+        let (last_object, waited, plan) = (self.last_object, self.waited, self.plan);
+        self.plan_with(0.0, pose, twist, object, 0.0, bounds);
+        let warmed = self.plan;
+        for (s, k) in self.solvers.iter_mut().zip(&axes) {
+            s.restore_scalars(k);
+        }
+        self.workspace.restore_scalars(&ws);
+        self.last_time = None;
+        self.last_object = last_object;
+        self.primed = false;
+        self.waited = waited;
+        self.plan = plan;
+        Some(warmed)
+    }
+
     /// The solutions of `axes` from this tick's solves, indexed by axis (the others empty).
     fn solved_so_far(&self, axes: &[usize]) -> [&[f64]; AXES] {
         let mut out: [&[f64]; AXES] = [&[]; AXES];

@@ -1374,3 +1374,126 @@ fn a_re_sent_estimate_of_the_same_flight_keeps_the_lateral_plans() {
     assert!(kept >= 100, "kept {kept} of 120");
     assert_eq!(moved_kept, 0, "a moved flight's plan kept");
 }
+
+/// Bounds a warm-up asks for: other than the configuration's, so that a warm-up that left
+/// them set would change the plans after it.
+struct Scrambled([(f64, f64); 6]);
+
+impl softcatch_core::plan::AxisBoundsHook for Scrambled {
+    fn bounds(&mut self, axis: usize, _: &[&[f64]; 6], _: &[f64; 6]) -> Option<(f64, f64)> {
+        self.0.get(axis).copied()
+    }
+}
+
+#[test]
+fn a_warm_up_leaves_the_next_plans_the_same_to_the_bit() {
+    let mut rng = StdRng::seed_from_u64(0x4e_4ea5);
+    let mut refused = 0;
+    for case in 0..24 {
+        let mut config = PlannerConfig {
+            dt: if case % 2 == 0 { 1e-3 } else { 4e-3 },
+            work_budget: [u32::MAX, 12, 6][(case / 3) % 3],
+            ..PlannerConfig::default()
+        };
+        // Some solved by ADMM, with ρ updates: the polish only at termination, and a vertical
+        // cost the projection does not solve.
+        if case % 6 >= 4 {
+            config.weights_vertical.gamma = 0.5;
+            config.settings.polish = softcatch_core::qp::Polish::AtTermination;
+        }
+        let mut fresh: Box<Planner<CAP>> = Box::new(Planner::new(config).unwrap());
+        let mut warmed = fresh.clone();
+        fresh.reset(UnitQuaternion::identity());
+        warmed.reset(UnitQuaternion::identity());
+        let pose = Pose::new(
+            Vector3::new(
+                0.45,
+                rng.random_range(-0.05..0.05),
+                rng.random_range(0.4..0.6),
+            ),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(-0.1..0.1)),
+        );
+        // The warm-up: any flight, from a short throw downwards to a long drop, with bounds
+        // and a start of its own.
+        let throw = Ballistic::new(
+            pose.position
+                + Vector3::new(
+                    rng.random_range(-0.03..0.03),
+                    rng.random_range(-0.03..0.03),
+                    rng.random_range(0.05..0.4),
+                ),
+            Vector3::new(0.0, 0.0, -rng.random_range(0.0..20.0)),
+            GRAVITY,
+        )
+        .unwrap();
+        let twist = Twist {
+            linear: Vector3::new(0.0, 0.0, rng.random_range(-0.3..0.3)),
+            angular: Vector3::zeros(),
+        };
+        let mut hook = Scrambled(core::array::from_fn(|_| {
+            (rng.random_range(0.3..0.9), rng.random_range(2.0..5.0))
+        }));
+        let plan = warmed.warm_up_with(&pose, &twist, &throw, &mut hook);
+        assert!(plan.is_some(), "case {case}: a cold planner warms up");
+        assert!(warmed.is_cold(), "case {case}");
+        // The catch that follows: a new estimate of the same drop on every plan, some primed.
+        let release = pose.position + Vector3::new(0.01, -0.01, rng.random_range(0.2..0.45));
+        let primed = case % 4 == 3;
+        if primed {
+            let ball = Ballistic::free_fall(release).unwrap();
+            let a = *fresh.prime_with(&pose, &Twist::default(), &ball, &mut ());
+            let b = *warmed.prime_with(&pose, &Twist::default(), &ball, &mut ());
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "case {case}: the prime");
+            // A warm planner refuses to warm up, and stays as it is.
+            assert!(
+                warmed
+                    .warm_up_with(&pose, &twist, &throw, &mut ())
+                    .is_none()
+            );
+            refused += 1;
+        }
+        let mut at = pose;
+        for tick in 0..8 {
+            let now = (tick + 1) as f64 * config.dt;
+            let noise = |rng: &mut StdRng, s: f64| {
+                Vector3::new(
+                    rng.random_range(-s..s),
+                    rng.random_range(-s..s),
+                    rng.random_range(-s..s),
+                )
+            };
+            let ball = Ballistic::new(
+                release + noise(&mut rng, 2e-3),
+                noise(&mut rng, 2e-2),
+                GRAVITY,
+            )
+            .unwrap();
+            let a = *fresh.plan(now, &at, &Twist::default(), &ball, 0.0);
+            let b = *warmed.plan(now, &at, &Twist::default(), &ball, 0.0);
+            assert_eq!(
+                format!("{a:?}"),
+                format!("{b:?}"),
+                "case {case} (dt {}, budget {}), plan {tick}",
+                config.dt,
+                config.work_budget
+            );
+            for i in 0..6 {
+                let bits = |p: &Planner<CAP>| -> Vec<u64> {
+                    p.solver(i)
+                        .unwrap()
+                        .solution()
+                        .iter()
+                        .map(|v| v.to_bits())
+                        .collect()
+                };
+                assert_eq!(
+                    bits(&fresh),
+                    bits(&warmed),
+                    "case {case}, plan {tick}, axis {i}"
+                );
+            }
+            at.position += Vector3::from_row_slice(&a.velocity[..3]) * config.dt;
+        }
+    }
+    assert!(refused > 0);
+}

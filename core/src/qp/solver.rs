@@ -82,6 +82,43 @@ impl<const N: usize> Workspace<N> {
     }
 }
 
+/// A [`Workspace`]'s state besides its per-stage arrays, which every solve writes before it
+/// reads them ([`Workspace::scalars`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct WorkspaceScalars {
+    prefix_law: [[f64; 2]; RAMP_WINDOW],
+    tail: CostToGo,
+    polish_scale: f64,
+    dual_scale: f64,
+    polish_end: f64,
+    warm_start: bool,
+}
+
+impl<const N: usize> Workspace<N> {
+    /// What a later solve may read of this workspace besides what it writes first: with
+    /// [`Self::restore_scalars`], a solve can be run and forgotten.
+    pub(crate) fn scalars(&self) -> WorkspaceScalars {
+        WorkspaceScalars {
+            prefix_law: self.prefix_law,
+            tail: self.tail,
+            polish_scale: self.polish_scale,
+            dual_scale: self.dual_scale,
+            polish_end: self.polish_end,
+            warm_start: self.warm_start,
+        }
+    }
+
+    /// Puts back what [`Self::scalars`] kept.
+    pub(crate) fn restore_scalars(&mut self, k: &WorkspaceScalars) {
+        self.prefix_law = k.prefix_law;
+        self.tail = k.tail;
+        self.polish_scale = k.polish_scale;
+        self.dual_scale = k.dual_scale;
+        self.polish_end = k.polish_end;
+        self.warm_start = k.warm_start;
+    }
+}
+
 impl<const N: usize> Default for Workspace<N> {
     fn default() -> Self {
         Self::new()
@@ -170,6 +207,24 @@ pub struct AxisState<const N: usize> {
     /// moved along the plan by [`Self::shift`].
     start: (f64, f64),
     /// Length of the stored solution (0: cold).
+    horizon: usize,
+    info: Info,
+}
+
+/// An [`AxisState`]'s state besides its per-stage arrays, which a cold solve writes before it
+/// reads them ([`AxisState::cold_start`]): its ρ, bounds, flags, start and report.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct AxisScalars {
+    rho: [f64; CLASSES],
+    rho_weak: [f64; CLASSES],
+    lo: [f64; CLASSES],
+    hi: [f64; CLASSES],
+    guess_signature: u32,
+    carried: bool,
+    left: Left,
+    exact: bool,
+    tail: bool,
+    start: (f64, f64),
     horizon: usize,
     info: Info,
 }
@@ -285,6 +340,41 @@ impl<const N: usize> AxisState<N> {
         self.exact = false;
         self.carried = false;
         self.left = Left::Solve;
+    }
+
+    /// What a cold solve may read of this state besides what it writes first: with
+    /// [`Self::restore_scalars`] after [`Self::cold_start`], a solve can be run and forgotten.
+    pub(crate) fn scalars(&self) -> AxisScalars {
+        AxisScalars {
+            rho: self.rho,
+            rho_weak: self.rho_weak,
+            lo: self.lo,
+            hi: self.hi,
+            guess_signature: self.guess_signature,
+            carried: self.carried,
+            left: self.left,
+            exact: self.exact,
+            tail: self.tail,
+            start: self.start,
+            horizon: self.horizon,
+            info: self.info,
+        }
+    }
+
+    /// Puts back what [`Self::scalars`] kept.
+    pub(crate) fn restore_scalars(&mut self, k: &AxisScalars) {
+        self.rho = k.rho;
+        self.rho_weak = k.rho_weak;
+        self.lo = k.lo;
+        self.hi = k.hi;
+        self.guess_signature = k.guess_signature;
+        self.carried = k.carried;
+        self.left = k.left;
+        self.exact = k.exact;
+        self.tail = k.tail;
+        self.start = k.start;
+        self.horizon = k.horizon;
+        self.info = k.info;
     }
 
     /// Shifts the stored solution `steps` steps forward in time, the warm start for the next
