@@ -67,6 +67,11 @@ pub struct Setup {
     /// The arm waits [`PRIME_TICKS`] at rest before the release, with the nominal release
     /// point announced ([`CatcherConfig::expected_release`]).
     pub prime: bool,
+    /// The arm waits [`PRIME_TICKS`] at rest before the release with nothing announced (on a
+    /// real arm Idle lasts until the release); implied by `prime`.
+    pub wait: bool,
+    /// [`CatcherConfig::warm_up`].
+    pub warm_up: bool,
 }
 
 impl Setup {
@@ -83,6 +88,7 @@ impl Setup {
         if let Some(b) = self.work_budget {
             config.planner.work_budget = b;
         }
+        config.warm_up = self.warm_up;
         if self.prime {
             // The dropper's announced point: the nominal release, not this plant's.
             config.expected_release = Some(PlantConfig::default().ball0.position.into());
@@ -132,7 +138,7 @@ pub fn input(obs: &Observation, in_flight: bool) -> TickInput {
 }
 
 /// Runs one catch on `plant` for up to [`RUN_TICKS`] after the release (and the
-/// [`PRIME_TICKS`] before it when primed). `step(k, catcher, input, output)` must step the
+/// [`PRIME_TICKS`] before it when primed or waiting). `step(k, catcher, input, output)` must step the
 /// catcher once on tick `k`'s input (the caller times or records it). Returns the final plant
 /// status.
 pub fn closed_loop(
@@ -147,9 +153,13 @@ pub fn closed_loop(
     );
     let mut out = TickOutput::default();
     let mut obs = *sim.observation();
-    // Primed, the arm first waits at rest (the clock running, no object information) and the
-    // catch's clock is shifted by the wait.
-    let wait_ticks = if setup.prime { PRIME_TICKS } else { 0 };
+    // Primed or waiting, the arm first waits at rest (the clock running, no object
+    // information) and the catch's clock is shifted by the wait.
+    let wait_ticks = if setup.prime || setup.wait {
+        PRIME_TICKS
+    } else {
+        0
+    };
     let wait = wait_ticks as f64 * 1e-3;
     for k in 0..wait_ticks {
         let mut tick = input(&obs, false);

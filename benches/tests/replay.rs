@@ -11,6 +11,8 @@ fn setup(method: Method) -> Setup {
         planner_dt: None,
         work_budget: (method == Method::VmVic).then_some(16),
         prime: method == Method::VmVic,
+        wait: false,
+        warm_up: true,
     }
 }
 

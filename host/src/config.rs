@@ -15,6 +15,7 @@
 //! post_catch_speed_fraction = 0.65 # of the joint velocity limits after contact
 //! kmp_lateral = false
 //! expected_release = [0.45, 0.0, 0.8175] # m, in O: plan the catch before the release
+//! warm_up = true                 # plan a made-up catch on Idle ticks to keep the code warm
 //!
 //! [planner]
 //! dt = 0.004                      # s, a whole number of controller periods
@@ -348,6 +349,7 @@ struct CatcherSection {
     max_downward_acceleration: Option<f64>,
     rate_recovery: Option<f64>,
     expected_release: Option<[f64; 3]>,
+    warm_up: Option<bool>,
     impact_duration: Option<f64>,
     object_mass: Option<f64>,
     restitution: Option<f64>,
@@ -457,6 +459,7 @@ pub fn parse(text: &str, origin: &str, base: CatcherConfig) -> Result<CatcherCon
     if let Some(p) = k.expected_release {
         c.expected_release = Some(p);
     }
+    set(&mut c.warm_up, k.warm_up);
     set(&mut c.impact_duration, k.impact_duration);
     set(&mut c.object.object_mass, k.object_mass);
     set(&mut c.object.restitution, k.restitution);
@@ -910,6 +913,18 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("expected_release"), "{e}");
+    }
+
+    #[test]
+    fn warming_up_is_on_unless_turned_off_and_must_be_a_bool() {
+        let base = CatcherConfig::default();
+        assert!(parse("", "t.toml", base).unwrap().warm_up);
+        let c = parse("[catcher]\nwarm_up = false\n", "t.toml", base).unwrap();
+        assert!(!c.warm_up);
+        let e = parse("[catcher]\nwarm_up = 1\n", "t.toml", base)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("warm_up"), "{e}");
     }
 
     #[test]

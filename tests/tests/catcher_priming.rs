@@ -29,12 +29,26 @@ struct Primed {
 }
 
 fn run(method: Method, planner_dt: f64, expected_release: Option<[f64; 3]>) -> Primed {
+    run_with(method, planner_dt, expected_release, true).0
+}
+
+/// Every tick's output of a catch after the wait (as text: `{:?}` writes each number so that
+/// it reads back to the same bits), and the warm-ups run.
+type Trace = (Vec<String>, u32);
+
+fn run_with(
+    method: Method,
+    planner_dt: f64,
+    expected_release: Option<[f64; 3]>,
+    warm_up: bool,
+) -> (Primed, Trace) {
     let plant_config = PlantConfig::default();
     let mut plant = Plant::new(plant_config).expect("default plant");
     let mut config = CatcherConfig {
         method,
         contact: plant_config.tool.contact_config(),
         expected_release,
+        warm_up,
         ..CatcherConfig::default()
     };
     config.planner.dt = planner_dt;
@@ -61,6 +75,7 @@ fn run(method: Method, planner_dt: f64, expected_release: Option<[f64; 3]>) -> P
     let mut first_plan = None;
     let mut degraded = 0;
     let mut closing_speed = None;
+    let mut trace = Vec::new();
     for _ in 0..1500 {
         let mut robot = obs.robot;
         robot.time += wait;
@@ -76,6 +91,7 @@ fn run(method: Method, planner_dt: f64, expected_release: Option<[f64; 3]>) -> P
             },
         };
         faulted |= catcher.step(&input, &mut out) != Status::Nominal;
+        trace.push(format!("{out:?}"));
         if out.phase == Phase::PreCatch {
             first_plan.get_or_insert((out.planner_status, out.planner_iterations));
             degraded += usize::from(out.planner_status == PlanStatus::Degraded);
@@ -89,13 +105,14 @@ fn run(method: Method, planner_dt: f64, expected_release: Option<[f64; 3]>) -> P
             break;
         }
     }
-    Primed {
+    let primed = Primed {
         first_plan: first_plan.expect("the catcher planned"),
         degraded,
         closing_speed,
         status: obs.status,
         faulted,
-    }
+    };
+    (primed, (trace, catcher.warm_ups()))
 }
 
 #[test]
@@ -123,6 +140,35 @@ fn a_primed_catch_starts_warm_and_catches_as_the_unprimed_one() {
         // Unprimed, the plans after the first impact forecast may run out of budget; priming
         // never adds one.
         assert!(cold.degraded >= primed.degraded, "dt {dt}: {cold:?}");
+    }
+}
+
+#[test]
+fn warming_up_in_idle_leaves_the_catch_the_same_to_the_bit() {
+    let release: [f64; 3] = PlantConfig::default().ball0.position.into();
+    for (method, dt, announced) in [
+        (Method::VmVic, 1e-3, None),
+        (Method::VmIc, 4e-3, None),
+        (Method::VmVic, 1e-3, Some(release)),
+    ] {
+        let (a, (on, warm_ups)) = run_with(method, dt, announced, true);
+        let (b, (off, none)) = run_with(method, dt, announced, false);
+        let label = format!("{method:?}, dt {dt}, announced {announced:?}");
+        // Unannounced, every planner period of the wait; before a prime, its first tick.
+        let expected = match announced {
+            None => IDLE_TICKS.div_ceil((dt / 1e-3).round() as usize),
+            Some(_) => 1,
+        };
+        assert_eq!((warm_ups as usize, none), (expected, 0), "{label}");
+        assert!(
+            !a.faulted && a.status == RunStatus::Running,
+            "{label}: {a:?}"
+        );
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{label}");
+        assert_eq!(on.len(), off.len(), "{label}");
+        for (k, (x, y)) in on.iter().zip(&off).enumerate() {
+            assert_eq!(x, y, "{label}: tick {k} after the release");
+        }
     }
 }
 

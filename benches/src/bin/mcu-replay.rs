@@ -322,6 +322,8 @@ fn run(args: &Args) -> Result<bool, String> {
             planner_dt: args.planner_dt,
             work_budget: args.work_budget,
             prime: args.prime,
+            wait: false,
+            warm_up: true,
         })
         .collect();
     let recorded: Vec<_> = setups.iter().map(record).collect();

@@ -24,7 +24,10 @@
 //! `work_budget`).
 //! `--prime`: the arm waits 50 ms at rest before each release with the nominal release point
 //! announced (`CatcherConfig::expected_release`), so the catcher plans the catch in Idle; those
-//! Idle ticks are timed too (the JSON says `primed`).
+//! Idle ticks are timed too (the JSON says `primed`). `--wait`: the same wait with nothing
+//! announced, as on a real arm, where Idle lasts until the release (the JSON says `waited`).
+//! `--no-warm-up` turns off the Idle ticks' warm-ups (`CatcherConfig::warm_up`; the JSON
+//! says `warm_up`), which only run where the arm waits.
 //!
 //! `--instructions` adds exact figures beside the wall clock: the nominal catch of each method
 //! (`PlantConfig::default()`, the catch `mcu-replay` runs on the emulated Cortex-M7) is replayed
@@ -138,6 +141,12 @@ fn counts(setup: &Setup, name: &str) -> Result<PhaseCounts, String> {
     if setup.prime {
         args.push("--prime".to_owned());
     }
+    if setup.wait {
+        args.push("--wait".to_owned());
+    }
+    if !setup.warm_up {
+        args.push("--no-warm-up".to_owned());
+    }
     let dir = std::env::temp_dir().join(format!("step-wcet-{}-{name}", std::process::id()));
     let (stdout, calls) = count_calls(&exe, &args, &dir)?;
     let lines: Vec<&str> = stdout.lines().collect();
@@ -191,6 +200,8 @@ fn main() {
     };
     let work_budget_used = work_budget.unwrap_or(CatcherConfig::default().planner.work_budget);
     let prime = args.iter().any(|a| a == "--prime");
+    let wait = args.iter().any(|a| a == "--wait");
+    let warm_up = !args.iter().any(|a| a == "--no-warm-up");
     if let Some(i) = args.iter().position(|a| a == "--count-child") {
         let Some(method) = args.get(i + 1).and_then(|m| method_named(m)) else {
             eprintln!("step-wcet: --count-child needs a method (fp-ic, vm-ic, vm-vic)");
@@ -201,6 +212,8 @@ fn main() {
             planner_dt,
             work_budget,
             prime,
+            wait,
+            warm_up,
         });
         return;
     }
@@ -215,13 +228,14 @@ fn main() {
         println!(
             "step-wcet: Catcher::step wall time on the fixture's 27 cm catch, ≥ {MIN_TICKS} \
              timed calls per method, planner step {:.0} ms, work budget {work_budget_used}{}; \
-             size_of::<Catcher>() = {catcher_bytes} bytes ({:.1} KiB)",
+             Idle warm-ups {}; size_of::<Catcher>() = {catcher_bytes} bytes ({:.1} KiB)",
             planner_dt_used * 1e3,
-            if prime {
-                ", primed during 50 ms at rest"
-            } else {
-                ""
+            match (prime, wait) {
+                (true, _) => ", primed during 50 ms at rest",
+                (false, true) => ", after 50 ms at rest",
+                _ => "",
             },
+            if warm_up { "on" } else { "off" },
             catcher_bytes as f64 / 1024.0
         );
         println!(
@@ -252,6 +266,8 @@ fn main() {
             planner_dt,
             work_budget,
             prime,
+            wait,
+            warm_up,
         };
         let counted = if instructions {
             match counts(&setup, name) {
@@ -339,6 +355,8 @@ fn main() {
         report.insert("planner_dt_s".to_owned(), planner_dt_used.into());
         report.insert("work_budget".to_owned(), work_budget_used.into());
         report.insert("primed".to_owned(), prime.into());
+        report.insert("waited".to_owned(), wait.into());
+        report.insert("warm_up".to_owned(), warm_up.into());
         println!("{}", serde_json::Value::Object(report));
     }
 }

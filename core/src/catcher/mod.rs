@@ -226,6 +226,12 @@ pub struct CatcherConfig {
     /// the work budget, until it is solved), so the first PreCatch plan starts warm instead of
     /// cold. The release itself still comes as object information. Default `None`.
     pub expected_release: Option<[f64; 3]>,
+    /// Warm up on the Idle ticks: the velocity-matching methods plan a short made-up catch
+    /// every planner period while nothing is planned, and forget it
+    /// ([`crate::plan::Planner::warm_up_with`]), so that the first real plan finds the
+    /// planner's code in the caches and costs a warm plan's time. The plans are the same to
+    /// the bit with or without it; an Idle tick costs a short plan more. Default `true`.
+    pub warm_up: bool,
 }
 
 impl Default for CatcherConfig {
@@ -269,6 +275,7 @@ impl Default for CatcherConfig {
             collision: CollisionThresholds::catching(),
             level: LevelConfig::default(),
             expected_release: None,
+            warm_up: true,
         }
     }
 }
@@ -550,6 +557,9 @@ pub struct Catcher {
     plans: u32,
     /// The plan for [`CatcherConfig::expected_release`] is solved (or cannot be).
     primed: bool,
+    /// Idle ticks counted for the warm-ups ([`CatcherConfig::warm_up`]).
+    idle_ticks: u32,
+    warm_ups: u32,
     initial: Pose,
     posture: Vector7,
     desired: Pose,
@@ -613,6 +623,8 @@ impl Catcher {
             ticks_since_plan: 0,
             plans: 0,
             primed: false,
+            idle_ticks: 0,
+            warm_ups: 0,
             initial: Pose::default(),
             posture: Vector7::zeros(),
             desired: Pose::default(),
@@ -663,6 +675,12 @@ impl Catcher {
     /// and [`Catcher::last_plan`] is that plan.
     pub fn plans(&self) -> u32 {
         self.plans
+    }
+
+    /// Warm-ups run since construction ([`CatcherConfig::warm_up`]); not among
+    /// [`Self::plans`].
+    pub fn warm_ups(&self) -> u32 {
+        self.warm_ups
     }
 
     /// One control tick. Never panics, never allocates.
@@ -808,7 +826,7 @@ impl Catcher {
             self.enter_post_catch(s);
         }
         self.acceleration = [0.0; 6];
-        if self.phase == Phase::Idle {
+        if self.phase == Phase::Idle && !self.warm_up(s) {
             self.prime(s);
         }
         match self.phase {

@@ -130,24 +130,38 @@ impl Catcher {
     /// configuration ([`reserved_bounds`]) and returns the hook that bounds z from what their
     /// plans leave; `None` at a singular configuration, which keeps the last bounds.
     fn arm_bounds(&mut self) -> Option<ArmBounds> {
+        let (others, hook) = self.arm_limits()?;
+        for k in [0, 1, 3, 4, 5] {
+            if let Some(&(v, a)) = others.get(k) {
+                // Positive and finite by construction; a refusal keeps the last bounds.
+                let _ = self.planner.set_rate_limits(k, v, a);
+            }
+        }
+        Some(hook)
+    }
+
+    /// What [`Self::arm_bounds`] sets, the bounds of the axes other than z (z's entry unused),
+    /// and its hook, without setting them.
+    fn arm_limits(&self) -> Option<([(f64, f64); 6], ArmBounds)> {
         let cfg = self.config.plan_bounds;
         let arm = self.redundancy?;
         let (speed, acceleration) = self.joint_limits;
         let b = reserved_bounds(&arm, &speed, &acceleration, &cfg)?;
         let caps = self.rate_caps();
+        let mut others = caps;
         for k in [0, 1, 3, 4, 5] {
-            let (v, a) = feasible(
-                b.velocity[k],
-                b.acceleration[k],
-                caps[k],
-                self.velocity[k],
-                self.config.planner.dt,
-            );
-            // Positive and finite by construction; a refusal keeps the last bounds.
-            let _ = self.planner.set_rate_limits(k, v, a);
+            if let (Some(o), Some(&c)) = (others.get_mut(k), caps.get(k)) {
+                *o = feasible(
+                    b.velocity[k],
+                    b.acceleration[k],
+                    c,
+                    self.velocity[k],
+                    self.config.planner.dt,
+                );
+            }
         }
         let v_now = self.velocity[2];
-        Some(ArmBounds {
+        let hook = ArmBounds {
             arm,
             speed,
             acceleration,
@@ -158,7 +172,54 @@ impl Catcher {
             caps: caps[2],
             v_now,
             dt: self.config.planner.dt,
-        })
+            others: None,
+        };
+        Some((others, hook))
+    }
+
+    /// An Idle tick's warm-up ([`super::CatcherConfig::warm_up`]): a short catch planned
+    /// from where the arm is, with its bounds and forecast, then forgotten
+    /// ([`crate::plan::Planner::warm_up_with`]), so that the first real plan finds the code
+    /// warm and plans as without it. Every planner period while the planner is cold; before a
+    /// prime, on the first Idle tick only (the prime then warms it). `true` if it warmed.
+    pub(super) fn warm_up(&mut self, s: &RobotState) -> bool {
+        if !self.config.warm_up
+            || self.config.method == Method::FpIc
+            || self.last_object.is_some()
+            || !self.planner.is_cold()
+        {
+            return false;
+        }
+        let tick = self.idle_ticks;
+        self.idle_ticks = self.idle_ticks.wrapping_add(1);
+        let priming = self.config.expected_release.is_some() && !self.primed;
+        let due = if priming {
+            tick == 0
+        } else {
+            tick.is_multiple_of(self.replan_period)
+        };
+        if !due {
+            return false;
+        }
+        let pose = crate::types::Pose::new(s.ee_pose.position, self.initial.orientation);
+        let Some(ball) = warm_up_flight(&pose.position, &self.config.planner) else {
+            return false;
+        };
+        let rest = Twist::default();
+        let plan = match self.arm_limits() {
+            Some((others, mut hook)) => {
+                hook.others = Some(others);
+                self.planner.warm_up_with(&pose, &rest, &ball, &mut hook)
+            }
+            None => self.planner.warm_up_with(&pose, &rest, &ball, &mut ()),
+        };
+        self.warm_ups = self.warm_ups.wrapping_add(u32::from(plan.is_some()));
+        // The forecast that follows a plan; its figures are not kept.
+        if let Some(c) = plan.and_then(|p| p.catching_point) {
+            let object = ball.state_at(c.time).position;
+            let _ = self.forecast(s, &(c.object_velocity - c.velocity), &(object - c.position));
+        }
+        true
     }
 
     /// The velocity one planner step of braking at each axis's acceleration bound leaves.
@@ -236,6 +297,28 @@ struct ArmBounds {
     v_now: f64,
     /// Planner step, s.
     dt: f64,
+    /// The other axes' bounds, for a plan that must not set them beforehand (a warm-up's);
+    /// `None` where [`Catcher::arm_bounds`] has set them.
+    others: Option<[(f64, f64); 6]>,
+}
+
+/// Planner steps of a warm-up's flight ([`Catcher::warm_up`]).
+const WARM_UP_STEPS: f64 = 32.0;
+
+/// A warm-up's flight: an object 10 cm above `position` and 1 cm off it, thrown down so
+/// that it reaches the floor in [`WARM_UP_STEPS`] planner steps; `None` if the numbers
+/// are not finite.
+fn warm_up_flight(
+    position: &Vector3<f64>,
+    planner: &crate::plan::PlannerConfig,
+) -> Option<crate::predict::Ballistic> {
+    let start = position + Vector3::new(0.01, -0.01, 0.1);
+    let t = WARM_UP_STEPS * planner.dt;
+    let floor = planner.floor_height + planner.object_radius;
+    let g = crate::predict::GRAVITY;
+    // start_z + u t + ½ g_z t² = floor.
+    let u = (floor - start.z - 0.5 * g.z * t * t) / t;
+    crate::predict::Ballistic::new(start, Vector3::new(0.0, 0.0, u), g).ok()
 }
 
 impl AxisBoundsHook for ArmBounds {
@@ -246,7 +329,7 @@ impl AxisBoundsHook for ArmBounds {
         initial: &[f64; AXES],
     ) -> Option<(f64, f64)> {
         if axis != 2 {
-            return None;
+            return self.others.and_then(|o| o.get(axis).copied());
         }
         // Each axis's largest speed and speed change over its plan, times its J⁺ column: an
         // upper bound of the joint rates the plans take together (triangle inequality), at
