@@ -342,8 +342,9 @@ impl<const N: usize> AxisState<N> {
         self.left = Left::Solve;
     }
 
-    /// What a cold solve may read of this state besides what it writes first: with
-    /// [`Self::restore_scalars`] after [`Self::cold_start`], a solve can be run and forgotten.
+    /// What a cold solve may read of this state besides what it writes first: kept while the
+    /// state is cold and put back with [`Self::restore_scalars`], a solve can be run and
+    /// forgotten.
     pub(crate) fn scalars(&self) -> AxisScalars {
         AxisScalars {
             rho: self.rho,
