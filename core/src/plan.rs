@@ -600,9 +600,9 @@ impl<const N: usize> Planner<N> {
             _ => usize::MAX,
         };
         self.last_time = Some(now);
-        let same_object = self
-            .last_object
-            .is_some_and(|(last, epoch)| last.same_flight(epoch, object, object_time, now));
+        let same_flight = self.last_object.map_or([false; 3], |(last, epoch)| {
+            last.same_flight_axes(epoch, object, object_time, now)
+        });
         self.last_object = Some((*object, object_time));
         let rotation = self.rotation_vector(&pose.orientation);
         let measured = [
@@ -639,11 +639,13 @@ impl<const N: usize> Planner<N> {
                 solver.cold_start();
             }
             // The new problem is the old one's tail if the axis got where its plan said and its
-            // reference is the same (the object's flight, for the translations, however often
-            // its estimate is re-sent; the rotations' is zero): then the shifted plan is likely
-            // still optimal, and the solver keeps it if it was exact (`AxisState::set_tail`),
-            // or checks it before polishing (`Settings::warm_check`).
-            let tail = (same_object || i >= 3) && warm && as_planned(solver.start(), measured[i]);
+            // reference is the same (the object's flight along the axis, for the translations,
+            // however often its estimate is re-sent and whatever it does along the others; the
+            // rotations' is zero): then the shifted plan is likely still optimal, and the solver
+            // keeps it if it was exact (`AxisState::set_tail`), or checks it before polishing
+            // (`Settings::warm_check`).
+            let same_reference = i >= 3 || same_flight[i];
+            let tail = same_reference && warm && as_planned(solver.start(), measured[i]);
             solver.set_tail(tail);
             solver.set_warm_check(cfg.settings.warm_check && tail);
             let (vo, po) = if i < 3 {

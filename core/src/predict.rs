@@ -152,15 +152,29 @@ impl Ballistic {
     /// hence the same parabola. A tracker that re-sends its estimate at every sample gives a new
     /// epoch each time, not a new flight.
     pub fn same_flight(&self, epoch: f64, other: &Ballistic, other_epoch: f64, at: f64) -> bool {
+        self.same_flight_axes(epoch, other, other_epoch, at)
+            .iter()
+            .all(|&same| same)
+    }
+
+    /// [`Self::same_flight`] along each axis of `O` on its own: the motion along an axis
+    /// depends only on its own components of the state and of gravity, so an estimate that
+    /// moves along z alone (a new height, or an integrator's rounding of the fall) is still
+    /// the same flight along x and y.
+    pub fn same_flight_axes(
+        &self,
+        epoch: f64,
+        other: &Ballistic,
+        other_epoch: f64,
+        at: f64,
+    ) -> [bool; 3] {
         let (a, b) = (self.state_at(at - epoch), other.state_at(at - other_epoch));
-        let close = |x: &Vector3<f64>, y: &Vector3<f64>| {
-            x.iter()
-                .zip(y.iter())
-                .all(|(p, q)| libm::fabs(p - q) <= 1e-12 * (1.0 + libm::fabs(*q)))
-        };
-        self.gravity == other.gravity
-            && close(&a.position, &b.position)
-            && close(&a.velocity, &b.velocity)
+        let close = |p: f64, q: f64| libm::fabs(p - q) <= 1e-12 * (1.0 + libm::fabs(q));
+        core::array::from_fn(|i| {
+            self.gravity[i] == other.gravity[i]
+                && close(a.position[i], b.position[i])
+                && close(a.velocity[i], b.velocity[i])
+        })
     }
 
     /// The state `t` seconds after the epoch (t may be negative: the past of the same flight).

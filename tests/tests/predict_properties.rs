@@ -90,7 +90,7 @@ fn samples_agree_with_state_at_and_stop_at_the_floor() {
 
 /// An estimate re-based on a later epoch (a tracker re-sending the flight) is the same flight;
 /// one whose state differs by a micrometre or a micrometre per second, or under other gravity,
-/// is not.
+/// is not, and along the other axes it still is.
 #[test]
 fn a_re_based_estimate_is_the_same_flight_and_a_moved_one_is_not() {
     let mut rng = StdRng::seed_from_u64(0x5eed_0011);
@@ -126,14 +126,27 @@ fn a_re_based_estimate_is_the_same_flight_and_a_moved_one_is_not() {
         let moved = Ballistic::new(s.position + nudge, s.velocity, GRAVITY).unwrap();
         let faster = Ballistic::new(s.position, s.velocity + nudge, GRAVITY).unwrap();
         let other_g = Ballistic::new(s.position, s.velocity, GRAVITY * 0.999).unwrap();
-        for (what, o) in [
-            ("moved", moved),
-            ("faster", faster),
-            ("other gravity", other_g),
+        assert_eq!(
+            b.same_flight_axes(epoch, &resent, epoch + later, now),
+            [true; 3],
+            "case {case}"
+        );
+        // Moved along one axis, it is another flight along that axis alone; under other
+        // gravity (vertical), along z alone.
+        let along = |i: usize| core::array::from_fn::<bool, 3, _>(|j| j != i);
+        for (what, o, differs) in [
+            ("moved", moved, axis),
+            ("faster", faster, axis),
+            ("other gravity", other_g, 2),
         ] {
             assert!(
                 !b.same_flight(epoch, &o, epoch + later, now),
                 "case {case}: {what}"
+            );
+            assert_eq!(
+                b.same_flight_axes(epoch, &o, epoch + later, now),
+                along(differs),
+                "case {case}: {what} along axis {axis}"
             );
         }
     }

@@ -1323,28 +1323,34 @@ fn a_budget_below_a_round_per_axis_grants_every_axis_work_in_turn() {
 /// A tracker that re-sends the same flight with a new epoch every tick gives the planner the
 /// same reference: the lateral axes' exact plans are kept by the tail certificate (no work),
 /// with the plans of a planner told the one estimate throughout. A flight that moves by a
-/// micrometre a tick is a new reference, solved again.
+/// micrometre a tick is a new reference along the axis it moves on, solved again there, and the
+/// same reference along the others, whose plans are kept: moved along x, the y plans are kept;
+/// moved along z (a new height every tick, as an integrator's rounding of the fall gives), both
+/// lateral plans are, the same as the one estimate's.
 #[test]
 fn a_re_sent_estimate_of_the_same_flight_keeps_the_lateral_plans() {
     let release = Vector3::new(0.47, -0.02, 0.5 + 0.27 + 0.0475);
     let ball = Ballistic::free_fall(release).unwrap();
-    let mut planners: [Box<Planner<CAP>>; 3] =
+    let mut planners: [Box<Planner<CAP>>; 4] =
         core::array::from_fn(|_| Box::new(Planner::new(PlannerConfig::default()).unwrap()));
-    let mut poses = [Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity()); 3];
-    let mut twists = [Twist::default(); 3];
-    let (mut kept, mut moved_kept) = (0, 0);
+    let mut poses = [Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity()); 4];
+    let mut twists = [Twist::default(); 4];
+    // Lateral solves kept: re-sent (x and y), moved along x (x; y), moved along z (x and y).
+    let (mut kept, mut moved_kept, mut other_kept, mut lowered_kept) = (0, 0, 0, 0);
+    let kept_plan = |info: &softcatch_core::qp::Info| {
+        info.status.is_solved() && info.work == 0 && info.polish == PolishStatus::NotAttempted
+    };
     for tick in 0..60 {
         let now = tick as f64 * 1e-3;
         let s = ball.state_at(now);
         let resent = Ballistic::new(s.position, s.velocity, GRAVITY).unwrap();
-        let nudged = Ballistic::new(
-            s.position + Vector3::new(1e-6 * tick as f64, 0.0, 0.0),
-            s.velocity,
-            GRAVITY,
-        )
-        .unwrap();
-        let objects = [(ball, 0.0), (resent, now), (nudged, now)];
-        let mut plans = [None; 3];
+        let nudge = |axis: usize| {
+            let mut d = Vector3::zeros();
+            d[axis] = 1e-6 * tick as f64;
+            Ballistic::new(s.position + d, s.velocity, GRAVITY).unwrap()
+        };
+        let objects = [(ball, 0.0), (resent, now), (nudge(0), now), (nudge(2), now)];
+        let mut plans = [None; 4];
         for (i, (planner, (object, epoch))) in planners.iter_mut().zip(objects).enumerate() {
             let plan = *planner.plan(now, &poses[i], &twists[i], &object, epoch);
             assert_eq!(plan.status, PlanStatus::Planned, "tick {tick}, planner {i}");
@@ -1353,26 +1359,38 @@ fn a_re_sent_estimate_of_the_same_flight_keeps_the_lateral_plans() {
             twists[i].linear = v;
             plans[i] = Some(plan);
         }
-        let [one, re, nudge] = plans.map(Option::unwrap);
+        let [one, re, along_x, along_z] = plans.map(Option::unwrap);
         for axis in [0, 1] {
             let info = re.axes[axis];
-            if info.status.is_solved()
-                && info.work == 0
-                && info.polish == PolishStatus::NotAttempted
-            {
-                kept += 1;
-            }
-            let n = nudge.axes[axis];
-            if n.work == 0 && n.polish == PolishStatus::NotAttempted && tick > 0 && axis == 0 {
-                moved_kept += 1;
-            }
+            kept += usize::from(kept_plan(&info));
             assert_eq!(info, one.axes[axis], "tick {tick}, axis {axis}");
+            if tick > 0 {
+                if axis == 0 {
+                    moved_kept += usize::from(kept_plan(&along_x.axes[axis]));
+                } else {
+                    other_kept += usize::from(kept_plan(&along_x.axes[axis]));
+                }
+                lowered_kept += usize::from(kept_plan(&along_z.axes[axis]));
+            }
+            assert_eq!(
+                along_z.velocity[axis], one.velocity[axis],
+                "tick {tick}, axis {axis}: moved along z"
+            );
         }
         assert_eq!(re.velocity, one.velocity, "tick {tick}");
     }
-    // Measured: 118 of the 120 lateral solves kept (all but the first tick's two).
+    // Measured: 118 of the 120 lateral solves kept (all but the first tick's two); moved along
+    // x, none of its 59 x solves and 59 of its 59 y solves; moved along z, 118 of 118.
     assert!(kept >= 100, "kept {kept} of 120");
     assert_eq!(moved_kept, 0, "a moved flight's plan kept");
+    assert!(
+        other_kept >= 50,
+        "moved along x: {other_kept} of 59 y plans kept"
+    );
+    assert!(
+        lowered_kept >= 100,
+        "moved along z: {lowered_kept} of 118 lateral plans kept"
+    );
 }
 
 /// Bounds a warm-up asks for: other than the configuration's, so that a warm-up that left
