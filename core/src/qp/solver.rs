@@ -946,12 +946,18 @@ impl<const N: usize> AxisState<N> {
         if from == 0 {
             // The guess the rollout's rows would give, without writing them: the polish
             // rounds read only the working set, and most cold solves end in them.
+            // Most stages have no row on its bound: their rows are not made.
+            let (lo, hi) = (self.lo, self.hi);
             for k in 0..t {
                 let v = self.x[k];
                 p += self.config.dt * v;
-                let (rows, at_bound) = self.rollout_rows([v - vprev, v, p]);
-                ws.modes[k] = if at_bound {
-                    self.guess_from(k, rows)
+                let vals = [v - vprev, v, p];
+                let on_bound = (0..CLASSES).any(|c| {
+                    let z = fclamp(vals[c], lo[c], hi[c]);
+                    z >= hi[c] || z <= lo[c]
+                });
+                ws.modes[k] = if on_bound {
+                    self.guess_from(k, self.rollout_rows(vals).0)
                 } else {
                     0
                 };
