@@ -854,14 +854,32 @@ impl<const N: usize> AxisState<N> {
         let (lo_p, hi_p) = (self.lo[POSITION], self.hi[POSITION]);
         let (mut vprev, mut p) = (data.velocity, data.position);
         let (mut viol, mut cost) = (0.0_f64, 0.0);
+        // The cost term of the last stage if it was at rest on a zero reference (v, v_o and p_o
+        // all +0, p not −0; a held rotation's usual stage): a next stage asked to stay there is
+        // the same stage, whose p and residual do not move, so only its term is added (in order,
+        // as the sweep would).
+        let mut rest = None;
+        let zero = |x: f64| x.to_bits() == 0;
         let reference = data.object_velocity.iter().zip(data.object_position);
         for (x, (&vo, &po)) in self.x[..t].iter_mut().zip(reference) {
             let from = if warm { *x } else { vo };
+            if let Some(term) = rest
+                && zero(from)
+                && zero(vo)
+                && zero(po)
+            {
+                *x = 0.0;
+                cost += term;
+                continue;
+            }
             let v = fclamp(fclamp(from, -vmax, vmax), vprev - da, vprev + da);
             *x = v;
             p += dt * v;
             viol = fmax(fmax(fmax(viol, lo_p - p), p - hi_p), v.abs() - vmax);
-            cost += stage_cost(&w, v, vo, p, po);
+            let term = stage_cost(&w, v, vo, p, po);
+            cost += term;
+            rest = (zero(v) && zero(vo) && zero(po) && p.to_bits() != (-0.0_f64).to_bits())
+                .then_some(term);
             vprev = v;
         }
         self.info.status = Status::MaxIterations;
