@@ -1228,6 +1228,113 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
     }
 }
 
+/// A held axis (a rotation: a zero reference) given no work from rest or near it, cold and
+/// warm: its plan, residual and objective are those of the whole sweep written out here, to
+/// the bit, whatever signs of zero its state and reference carry (seeded cases).
+#[test]
+fn a_held_axis_without_work_is_the_whole_sweep_to_the_bit() {
+    let dt = 1e-3;
+    let config = AxisConfig {
+        weights: Weights::PAPER_XY,
+        limits: AxisLimits {
+            position_min: -1.0,
+            position_max: 1.0,
+            velocity_max: 1.0,
+            acceleration_max: 20.0,
+        },
+        dt,
+    };
+    let (lo, hi) = config.bounds();
+    let mut rng = StdRng::seed_from_u64(0x0e1d_2e57);
+    for case in 0..200 {
+        let t = rng.random_range(1..=400);
+        // Zeros of either sign, with a few stages off zero.
+        let signed = |rng: &mut StdRng| if rng.random_bool(0.2) { -0.0 } else { 0.0 };
+        let mut vo: Vec<f64> = (0..t).map(|_| signed(&mut rng)).collect();
+        let mut po: Vec<f64> = (0..t).map(|_| signed(&mut rng)).collect();
+        if rng.random_bool(0.3) {
+            let k = rng.random_range(0..t);
+            vo[k] = rng.random_range(-0.01..0.01);
+            po[rng.random_range(0..t)] = rng.random_range(-0.01..0.01);
+        }
+        let position = match case % 4 {
+            0 => 0.0,
+            1 => -0.0,
+            _ => rng.random_range(-0.05..0.05),
+        };
+        let velocity = match case % 3 {
+            0 => 0.0,
+            1 => -0.0,
+            _ => rng.random_range(-0.1..0.1),
+        };
+        let data = AxisData {
+            position,
+            velocity,
+            object_velocity: &vo,
+            object_position: &po,
+        };
+        let warm = case % 2 == 1;
+        let mut s = solver(config);
+        let from: Vec<f64> = if warm {
+            // A solved plan, shifted by one stage onto this problem (its last velocity held
+            // over the added stage); a one-stage plan shifts out whole, and the solve is cold.
+            let info = *s.solve(&data);
+            assert!(info.status.is_solved(), "case {case}: {info:?}");
+            s.shift(1);
+            match s.solution().last() {
+                Some(&last) => {
+                    let mut x = s.solution().to_vec();
+                    x.resize(t, last);
+                    x
+                }
+                None => vo.clone(),
+            }
+        } else {
+            vo.clone()
+        };
+        s.set_work_budget(0);
+        s.set_tail(false);
+        let info = *s.solve(&data);
+        // The sweep: each stage clamped to the bounds from the last, its rows and cost added.
+        let (mut v, mut p) = (velocity, position);
+        let (mut viol, mut cost) = (0.0_f64, 0.0);
+        let mut plan = Vec::with_capacity(t);
+        for k in 0..t {
+            let u = from[k].clamp(lo[VELOCITY], hi[VELOCITY]);
+            let u = if u < v + lo[RATE] {
+                v + lo[RATE]
+            } else if u > v + hi[RATE] {
+                v + hi[RATE]
+            } else {
+                u
+            };
+            p += dt * u;
+            for x in [lo[POSITION] - p, p - hi[POSITION], u.abs() - hi[VELOCITY]] {
+                if x > viol {
+                    viol = x;
+                }
+            }
+            let w = config.weights;
+            let (dv, dp) = (u - vo[k], p - po[k]);
+            cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
+            plan.push(u);
+            v = u;
+        }
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(s.solution()), bits(&plan), "case {case}: plan");
+        assert_eq!(
+            info.prim_res.to_bits(),
+            viol.to_bits(),
+            "case {case}: residual"
+        );
+        assert_eq!(
+            info.objective.to_bits(),
+            (0.5 * cost).to_bits(),
+            "case {case}: objective"
+        );
+    }
+}
+
 /// A planner whose work budget is below one polish round per axis (1 ms steps, T ≈ 400, every
 /// axis away from its optimum: a lateral offset, a tilted plate): no plan spends more than the
 /// budget, no axis that is not solved goes more than four plans in a row without work, every
