@@ -109,6 +109,21 @@ pub fn all_finite<'a>(
     }
 }
 
+/// [`all_finite`] for a long slice (a horizon's worth): one pass without an early exit, the
+/// exponent bits all set (∞ or NaN) or-ed up, which compiles to wide integer operations instead
+/// of a branch per element. The slices it checks are finite but for faults.
+pub fn all_finite_slice(field: &'static str, values: &[f64]) -> Result<(), InputError> {
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    let non_finite = values
+        .iter()
+        .fold(false, |any, x| any | ((x.to_bits() & EXPONENT) == EXPONENT));
+    if non_finite {
+        Err(InputError::NonFinite { field })
+    } else {
+        Ok(())
+    }
+}
+
 /// `Ok(x)` if `x` is finite and strictly positive.
 pub fn positive(field: &'static str, x: f64) -> Result<f64, InputError> {
     finite(field, x)?;
@@ -167,5 +182,36 @@ mod tests {
         assert_eq!(e.to_string(), "`restitution` must lie in [0, 1], got 1.5");
         assert!(all_finite("q", &[1.0, 2.0]).is_ok());
         assert!(all_finite("q", &[1.0, f64::NEG_INFINITY]).is_err());
+        // The slice check: every kind of finite value passes; every infinity and NaN (quiet,
+        // signalling, either sign) fails, wherever it sits, as the element-wise check says.
+        let finite = [
+            0.0,
+            -0.0,
+            5e-324,
+            -f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::MIN,
+            1.5,
+        ];
+        let mut values = [0.25; 97];
+        values[..finite.len()].copy_from_slice(&finite);
+        assert!(all_finite_slice("v", &values).is_ok());
+        let bad = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001),
+            f64::from_bits(0xfff8_0000_0000_0001),
+        ];
+        for (n, &x) in bad.iter().enumerate() {
+            for at in [0, 1, 31, 96] {
+                let mut v = values;
+                v[at] = x;
+                let e = Err(InputError::NonFinite { field: "v" });
+                assert_eq!(all_finite_slice("v", &v), e, "bad value {n} at {at}");
+                assert_eq!(all_finite("v", &v), e, "bad value {n} at {at}");
+            }
+        }
     }
 }

@@ -1,6 +1,6 @@
 //! The per-axis velocity-matching problem (paper eq. 5, DESIGN §4).
 
-use crate::error::{InputError, all_finite, finite, non_negative, positive};
+use crate::error::{InputError, all_finite_slice, finite, non_negative, positive};
 
 use super::settings::SetupError;
 
@@ -123,8 +123,8 @@ impl AxisData<'_> {
                 max: n as f64,
             });
         }
-        all_finite("data.object_velocity", self.object_velocity)?;
-        all_finite("data.object_position", self.object_position)?;
+        all_finite_slice("data.object_velocity", self.object_velocity)?;
+        all_finite_slice("data.object_position", self.object_position)?;
         Ok(())
     }
 }
