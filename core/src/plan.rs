@@ -85,7 +85,9 @@ pub struct PlannerConfig {
     /// the plan is [`PlanStatus::Degraded`] and the next plan continues from the shifted
     /// iterate (see the module docs). At least 4. Default `u32::MAX` (no shared bound).
     pub work_budget: u32,
-    /// Solver settings shared by the six axes.
+    /// Solver settings shared by the six axes. Default [`Settings::default()`] but for
+    /// [`Settings::objective`], off: nothing in a plan reads an axis's objective, and its sweep
+    /// would be most of the work of an axis whose plan is kept.
     pub settings: Settings,
 }
 
@@ -106,7 +108,10 @@ impl Default for PlannerConfig {
             floor_height: 0.0,
             object_radius: 0.0475,
             work_budget: u32::MAX,
-            settings: Settings::default(),
+            settings: Settings {
+                objective: false,
+                ..Settings::default()
+            },
         }
     }
 }
@@ -311,7 +316,6 @@ pub struct Planner<const N: usize> {
     workspace: Workspace<N>,
     object_velocity: [[f64; N]; 3],
     object_position: [[f64; N]; 3],
-    zeros: [f64; N],
     reference_orientation: UnitQuaternion<f64>,
     last_time: Option<f64>,
     /// The object estimate and its epoch of the last plan.
@@ -326,6 +330,10 @@ pub struct Planner<const N: usize> {
 }
 
 impl<const N: usize> Planner<N> {
+    /// The rotations' reference, zero at every stage: one constant in the program's read-only
+    /// data, not an array in every planner.
+    const ZEROS: &'static [f64; N] = &[0.0; N];
+
     /// A planner for `config`, validated here.
     pub fn new(config: PlannerConfig) -> Result<Self, PlanError> {
         config.validate()?;
@@ -348,7 +356,6 @@ impl<const N: usize> Planner<N> {
             workspace: Workspace::new(),
             object_velocity: [[0.0; N]; 3],
             object_position: [[0.0; N]; 3],
-            zeros: [0.0; N],
             reference_orientation: UnitQuaternion::identity(),
             last_time: None,
             last_object: None,
@@ -425,7 +432,7 @@ impl<const N: usize> Planner<N> {
         let (vo, po) = if i < 3 {
             (&self.object_velocity[i][..t], &self.object_position[i][..t])
         } else {
-            (&self.zeros[..t], &self.zeros[..t])
+            (&Self::ZEROS[..t], &Self::ZEROS[..t])
         };
         Some(AxisData {
             position,
@@ -651,7 +658,7 @@ impl<const N: usize> Planner<N> {
             let (vo, po) = if i < 3 {
                 (&self.object_velocity[i][..t], &self.object_position[i][..t])
             } else {
-                (&self.zeros[..t], &self.zeros[..t])
+                (&Self::ZEROS[..t], &Self::ZEROS[..t])
             };
             let data = AxisData {
                 position: measured[i].0,

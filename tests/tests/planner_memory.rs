@@ -2,10 +2,10 @@
 //! scratch (`qp::Workspace`: the Riccati gains, the x-step's feed-forward terms, δy and the
 //! polish's working arrays), and each keeps only what carries to its next solve
 //! (`qp::AxisState`: the velocities, one shadow s = z + y/ρ per row, the active rows).
-//! Measured: `Planner<512>` 163 824 bytes, 16 under 160 KiB (159.6 KiB before the polish kept
-//! its first 12 stages' laws for the ramp check; 235.6 with z and y stored apart, 400.6 with a
-//! workspace per axis), `Catcher` 213.3 KiB with its `Planner<512>` (a 1 ms planner's horizon
-//! for a 0.45 m drop).
+//! Measured: `Planner<512>` 159 824 bytes, 156.1 KiB (163 824 with the rotations' zero
+//! reference an array of its own; 159.6 KiB before the polish kept its first 12 stages' laws
+//! for the ramp check; 235.6 with z and y stored apart, 400.6 with a workspace per axis),
+//! `Catcher` 209.6 KiB with its `Planner<512>` (a 1 ms planner's horizon for a 0.45 m drop).
 
 use softcatch_core::catcher::Catcher;
 use softcatch_core::plan::Planner;
@@ -22,9 +22,10 @@ fn the_six_axes_share_one_workspace() {
         state <= 4 * 8 * N + N + 1024,
         "AxisState<{N}> is {state} bytes"
     );
-    // The object's predicted velocities and positions (3 axes each) and the rotations' zero
-    // reference: 7·N doubles; nothing else of size N (the last plan and the configuration).
-    let object = 7 * 8 * N;
+    // The object's predicted velocities and positions (3 axes each): 6·N doubles; nothing else
+    // of size N (the last plan and the configuration; the rotations' zero reference is a
+    // constant).
+    let object = 6 * 8 * N;
     assert!(
         planner <= 6 * state + workspace + object + 2048,
         "Planner<{N}> is {planner} bytes: more than six axis states ({state} bytes), one \
@@ -32,6 +33,9 @@ fn the_six_axes_share_one_workspace() {
     );
     assert!(planner <= 160 * 1024, "Planner<{N}> is {planner} bytes");
     let catcher = size_of::<Catcher>();
+    println!(
+        "Planner<{N}> {planner} bytes, AxisState {state}, Workspace {workspace}, Catcher {catcher}"
+    );
     assert!(catcher <= 256 * 1024, "Catcher is {catcher} bytes");
 }
 

@@ -8,7 +8,7 @@ use softcatch_benches::clarabel_ref::{Accuracy, solve_axis};
 use softcatch_core::plan::{PlanError, PlanStatus, Planner, PlannerConfig};
 use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::qp::{
-    AxisConfig, AxisData, AxisLimits, AxisSolver, POSITION, PolishStatus, RATE, Settings,
+    AxisConfig, AxisData, AxisLimits, AxisSolver, Info, POSITION, PolishStatus, RATE, Settings,
     SetupError, Status, VELOCITY, Weights, objective,
 };
 use softcatch_core::{InputError, Pose, Twist};
@@ -1154,7 +1154,7 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
     assert_eq!(info.work, 0);
     assert!(info.dual_res.is_infinite(), "{info:?}");
     assert!(
-        info.prim_res.is_finite() && info.objective.is_finite(),
+        info.prim_res.is_finite() && info.objective.is_some_and(f64::is_finite),
         "{info:?}"
     );
     assert_bound_respecting("cold, no work", 0.0, idle_first.solution(), lo, hi);
@@ -1174,7 +1174,7 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
             })
             .collect();
     assert_eq!(idle_first.solution(), &rollout[..]);
-    assert_eq!(info.objective, objective(&config, &data0, &rollout));
+    assert_eq!(info.objective, Some(objective(&config, &data0, &rollout)));
     assert_eq!(info.prim_res, viol);
     for class in [RATE, VELOCITY, POSITION] {
         assert!(idle_first.dual(class).all(|y| y == 0.0), "class {class}");
@@ -1230,7 +1230,8 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
 
 /// A held axis (a rotation: a zero reference) given no work from rest or near it, cold and
 /// warm: its plan, residual and objective are those of the whole sweep written out here, to
-/// the bit, whatever signs of zero its state and reference carry (seeded cases).
+/// the bit, whatever signs of zero its state and reference carry (seeded cases); without the
+/// objective (`Settings::objective` off), the same plan and residual.
 #[test]
 fn a_held_axis_without_work_is_the_whole_sweep_to_the_bit() {
     let dt = 1e-3;
@@ -1273,65 +1274,75 @@ fn a_held_axis_without_work_is_the_whole_sweep_to_the_bit() {
             object_velocity: &vo,
             object_position: &po,
         };
-        let warm = case % 2 == 1;
-        let mut s = solver(config);
-        let from: Vec<f64> = if warm {
-            // A solved plan, shifted by one stage onto this problem (its last velocity held
-            // over the added stage); a one-stage plan shifts out whole, and the solve is cold.
-            let info = *s.solve(&data);
-            assert!(info.status.is_solved(), "case {case}: {info:?}");
-            s.shift(1);
-            match s.solution().last() {
-                Some(&last) => {
-                    let mut x = s.solution().to_vec();
-                    x.resize(t, last);
-                    x
-                }
-                None => vo.clone(),
-            }
-        } else {
-            vo.clone()
-        };
-        s.set_work_budget(0);
-        s.set_tail(false);
-        let info = *s.solve(&data);
-        // The sweep: each stage clamped to the bounds from the last, its rows and cost added.
-        let (mut v, mut p) = (velocity, position);
-        let (mut viol, mut cost) = (0.0_f64, 0.0);
-        let mut plan = Vec::with_capacity(t);
-        for k in 0..t {
-            let u = from[k].clamp(lo[VELOCITY], hi[VELOCITY]);
-            let u = if u < v + lo[RATE] {
-                v + lo[RATE]
-            } else if u > v + hi[RATE] {
-                v + hi[RATE]
-            } else {
-                u
+        for objective in [true, false] {
+            let warm = case % 2 == 1;
+            let settings = Settings {
+                objective,
+                ..Settings::default()
             };
-            p += dt * u;
-            for x in [lo[POSITION] - p, p - hi[POSITION], u.abs() - hi[VELOCITY]] {
-                if x > viol {
-                    viol = x;
+            let mut s: Box<AxisSolver<CAP>> = Box::new(AxisSolver::new(config, settings).unwrap());
+            let from: Vec<f64> = if warm {
+                // A solved plan, shifted by one stage onto this problem (its last velocity held
+                // over the added stage); a one-stage plan shifts out whole, and the solve is cold.
+                let info = *s.solve(&data);
+                assert!(info.status.is_solved(), "case {case}: {info:?}");
+                s.shift(1);
+                match s.solution().last() {
+                    Some(&last) => {
+                        let mut x = s.solution().to_vec();
+                        x.resize(t, last);
+                        x
+                    }
+                    None => vo.clone(),
                 }
+            } else {
+                vo.clone()
+            };
+            s.set_work_budget(0);
+            s.set_tail(false);
+            let info = *s.solve(&data);
+            // The sweep: each stage clamped to the bounds from the last, its rows and cost added.
+            let (mut v, mut p) = (velocity, position);
+            let (mut viol, mut cost) = (0.0_f64, 0.0);
+            let mut plan = Vec::with_capacity(t);
+            for k in 0..t {
+                let u = from[k].clamp(lo[VELOCITY], hi[VELOCITY]);
+                let u = if u < v + lo[RATE] {
+                    v + lo[RATE]
+                } else if u > v + hi[RATE] {
+                    v + hi[RATE]
+                } else {
+                    u
+                };
+                p += dt * u;
+                for x in [lo[POSITION] - p, p - hi[POSITION], u.abs() - hi[VELOCITY]] {
+                    if x > viol {
+                        viol = x;
+                    }
+                }
+                let w = config.weights;
+                let (dv, dp) = (u - vo[k], p - po[k]);
+                cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
+                plan.push(u);
+                v = u;
             }
-            let w = config.weights;
-            let (dv, dp) = (u - vo[k], p - po[k]);
-            cost += w.alpha * dv * dv + w.beta * dp * dp - w.gamma * p * p;
-            plan.push(u);
-            v = u;
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(s.solution()),
+                bits(&plan),
+                "case {case}, objective {objective}: plan"
+            );
+            assert_eq!(
+                info.prim_res.to_bits(),
+                viol.to_bits(),
+                "case {case}, objective {objective}: residual"
+            );
+            assert_eq!(
+                info.objective.map(f64::to_bits),
+                objective.then_some((0.5 * cost).to_bits()),
+                "case {case}: objective"
+            );
         }
-        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(s.solution()), bits(&plan), "case {case}: plan");
-        assert_eq!(
-            info.prim_res.to_bits(),
-            viol.to_bits(),
-            "case {case}: residual"
-        );
-        assert_eq!(
-            info.objective.to_bits(),
-            (0.5 * cost).to_bits(),
-            "case {case}: objective"
-        );
     }
 }
 
@@ -1444,7 +1455,7 @@ fn a_re_sent_estimate_of_the_same_flight_keeps_the_lateral_plans() {
     let mut twists = [Twist::default(); 4];
     // Lateral solves kept: re-sent (x and y), moved along x (x; y), moved along z (x and y).
     let (mut kept, mut moved_kept, mut other_kept, mut lowered_kept) = (0, 0, 0, 0);
-    let kept_plan = |info: &softcatch_core::qp::Info| {
+    let kept_plan = |info: &Info| {
         info.status.is_solved() && info.work == 0 && info.polish == PolishStatus::NotAttempted
     };
     for tick in 0..60 {
@@ -1621,4 +1632,136 @@ fn a_warm_up_leaves_the_next_plans_the_same_to_the_bit() {
         }
     }
     assert!(refused > 0);
+}
+
+/// `Settings::objective` changes the report alone: over seeded receding-horizon sequences of
+/// random instances (cold and warm solves, kept tails, solves without work or cut short by a
+/// budget, ADMM with the polish at termination), a solver with it off returns the same
+/// solution and report to the bit, the objective `None`; with it on the objective is
+/// `qp::objective` of the solution, to the bit. The planner, off by default, plans the same as
+/// one with it on.
+#[test]
+fn the_objective_setting_changes_the_report_alone() {
+    let mut rng = StdRng::seed_from_u64(0x0b_5ec7);
+    let (mut kept, mut idle, mut polished, mut admm) = (0, 0, 0, 0);
+    for case in 0..300 {
+        let rec = qp_cases::random_box_qp_with_noise(&mut rng, [0.0, 0.02][case % 2]);
+        let on = Settings {
+            max_iter: 4000,
+            polish: if case % 3 == 2 {
+                softcatch_core::qp::Polish::AtTermination
+            } else {
+                softcatch_core::qp::Polish::Eager
+            },
+            ..Settings::default()
+        };
+        let off = Settings {
+            objective: false,
+            ..on
+        };
+        let mut a: Box<AxisSolver<CAP>> = Box::new(AxisSolver::new(rec.config, on).unwrap());
+        let mut b: Box<AxisSolver<CAP>> = Box::new(AxisSolver::new(rec.config, off).unwrap());
+        let (mut p, mut v) = (rec.position, rec.velocity);
+        let t = rec.object_velocity.len();
+        for tick in 0..t.min(6) {
+            let budget = [0, 1, 3, 8, u32::MAX][rng.random_range(0..5)];
+            for s in [&mut a, &mut b] {
+                s.set_work_budget(budget);
+                if tick > 0 {
+                    // The tail of the same reference, from where the plan put the axis.
+                    s.shift(1);
+                    s.set_tail(case % 4 < 2);
+                }
+            }
+            if tick > 0 {
+                (p, v) = a.start();
+            }
+            let data = AxisData {
+                position: p,
+                velocity: v,
+                object_velocity: &rec.object_velocity[tick..],
+                object_position: &rec.object_position[tick..],
+            };
+            let ia = *a.solve(&data);
+            let ib = *b.solve(&data);
+            let label = format!("case {case}, tick {tick}, budget {budget}");
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(a.solution()), bits(b.solution()), "{label}");
+            assert_eq!(ib.objective, None, "{label}");
+            assert_eq!(
+                Info {
+                    objective: None,
+                    ..ia
+                },
+                ib,
+                "{label}"
+            );
+            assert_eq!(
+                ia.objective.map(f64::to_bits),
+                Some(objective(&rec.config, &data, a.solution()).to_bits()),
+                "{label}: {ia:?}"
+            );
+            kept += usize::from(
+                ia.status.is_solved() && ia.work == 0 && ia.polish == PolishStatus::NotAttempted,
+            );
+            idle += usize::from(ia.status == Status::MaxIterations && ia.dual_res.is_infinite());
+            polished += usize::from(ia.polish == PolishStatus::Success);
+            admm += usize::from(ia.iterations > 0);
+            if a.solution().is_empty() {
+                break;
+            }
+        }
+    }
+    println!("kept {kept}, without work {idle}, polished {polished}, with ADMM {admm}");
+    assert!(
+        kept > 0 && idle > 0 && polished > 0 && admm > 0,
+        "paths: kept {kept}, without work {idle}, polished {polished}, with ADMM {admm}"
+    );
+
+    // The planner: off by default, the same plans as with it on, over a noisy catch.
+    let release = Vector3::new(0.47, -0.02, 0.5 + 0.27 + 0.0475);
+    for budget in [u32::MAX, 6] {
+        let off = PlannerConfig {
+            work_budget: budget,
+            ..PlannerConfig::default()
+        };
+        assert!(!off.settings.objective);
+        let mut on = off;
+        on.settings.objective = true;
+        let mut planners: [Box<Planner<CAP>>; 2] =
+            [off, on].map(|c| Box::new(Planner::new(c).unwrap()));
+        let mut pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+        for tick in 0..40 {
+            let now = tick as f64 * 1e-3;
+            let noise = Vector3::new(
+                rng.random_range(-2e-3..2e-3),
+                rng.random_range(-2e-3..2e-3),
+                rng.random_range(-2e-3..2e-3),
+            );
+            let ball = Ballistic::new(release + noise, Vector3::zeros(), GRAVITY).unwrap();
+            let [p_off, p_on] = planners
+                .each_mut()
+                .map(|pl| *pl.plan(now, &pose, &Twist::default(), &ball, 0.0));
+            let label = format!("budget {budget}, tick {tick}");
+            assert_eq!(
+                p_off.velocity.map(f64::to_bits),
+                p_on.velocity.map(f64::to_bits),
+                "{label}"
+            );
+            assert_eq!(p_off.status, p_on.status, "{label}");
+            for (x, y) in p_off.axes.iter().zip(&p_on.axes) {
+                assert_eq!(x.objective, None, "{label}");
+                assert!(y.objective.is_some(), "{label}");
+                assert_eq!(
+                    *x,
+                    Info {
+                        objective: None,
+                        ..*y
+                    },
+                    "{label}"
+                );
+            }
+            pose.position += Vector3::from_row_slice(&p_off.velocity[..3]) * 1e-3;
+        }
+    }
 }

@@ -65,8 +65,9 @@ pub struct Info {
     pub polish: PolishStatus,
     /// Polishes attempted (each costs about two iterations).
     pub polish_attempts: u32,
-    /// Objective value ½xᵀPx + qᵀx (constant terms excluded).
-    pub objective: f64,
+    /// Objective of the returned solution, [`super::objective`] (eq. 5, constants included);
+    /// `None` where [`super::Settings::objective`] is off.
+    pub objective: Option<f64>,
     /// Work done, in the iteration equivalents of [`super::Settings::work_budget`].
     pub work: u32,
 }

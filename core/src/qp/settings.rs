@@ -132,6 +132,12 @@ pub struct Settings {
     /// bounds), the shifted solution is still optimal (Bellman), so the solve costs two sweeps
     /// instead of a polish round. Default `true`.
     pub warm_check: bool,
+    /// Evaluate the returned solution's objective into [`super::Info::objective`]: one more
+    /// sweep over the horizon where the solve ends without one (a kept tail, ADMM), about as
+    /// long as the O(1) bound of a kept tail's optimality. With `false` it is `None` and
+    /// [`super::objective`] computes it from the solution when wanted. Default `true`; the
+    /// planner, which never reads it, turns it off ([`crate::plan::PlannerConfig`]).
+    pub objective: bool,
     /// Active-set correction rounds per polish (1 is OSQP's single polish); a solve from a cold
     /// start polishes at most 8 rounds at a time. Default 12.
     pub polish_rounds: u32,
@@ -168,6 +174,7 @@ impl Default for Settings {
             check_interval: 5,
             polish: Polish::Eager,
             warm_check: true,
+            objective: true,
             polish_rounds: 12,
             work_budget: u32::MAX,
         }

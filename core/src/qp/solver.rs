@@ -781,7 +781,8 @@ impl<const N: usize> AxisState<N> {
     ///   evaluated.
     ///
     /// Kept if both residual bounds are within `eps_abs`: the solve then returns it, with the
-    /// bounds as its residuals, after no work but the objective's sweep.
+    /// bounds as its residuals, after no work but the objective's sweep where
+    /// [`Settings::objective`] asks for it.
     fn keep_tail(
         &mut self,
         data: &AxisData<'_>,
@@ -836,15 +837,15 @@ impl<const N: usize> AxisState<N> {
         self.info.status = Status::Solved;
         self.info.prim_res = prim;
         self.info.dual_res = dual;
-        self.info.objective = objective(&self.config, data, &self.x[..t]);
+        self.info.objective = self.objective(data, t);
         self.exact = true;
         true
     }
 
     /// A solve without work: the warm start (`warm`; cold, the rollout that follows the object,
     /// as [`Self::extend_warm_start`] starts it) made bound-respecting in one light sweep that
-    /// also adds up its objective and primal residual; its dual residual is not evaluated (∞).
-    /// The next solve starts as this one would have: from the same kind of warm start, and a
+    /// also adds up its primal residual (and its objective, [`Settings::objective`]); its dual
+    /// residual is not evaluated (∞). The next solve starts as this one would have: from the same kind of warm start, and a
     /// rollout again from its own state (so a cold one writes no rows here).
     fn idle(&mut self, data: &AxisData<'_>, warm: bool, resumed: bool, carried: bool) {
         let t = self.horizon.min(N);
@@ -854,6 +855,7 @@ impl<const N: usize> AxisState<N> {
         let (lo_p, hi_p) = (self.lo[POSITION], self.hi[POSITION]);
         let (mut vprev, mut p) = (data.velocity, data.position);
         let (mut viol, mut cost) = (0.0_f64, 0.0);
+        let objective = self.settings.objective;
         // The cost term of the last stage if it was at rest on a zero reference (v, v_o and p_o
         // all +0, p not −0; a held rotation's usual stage): a next stage asked to stay there is
         // the same stage, whose p and residual do not move, so only its term is added (in order,
@@ -869,7 +871,9 @@ impl<const N: usize> AxisState<N> {
                 && zero(po)
             {
                 *x = 0.0;
-                cost += term;
+                if objective {
+                    cost += term;
+                }
                 continue;
             }
             let v = fclamp(fclamp(from, -vmax, vmax), vprev - da, vprev + da);
@@ -877,7 +881,9 @@ impl<const N: usize> AxisState<N> {
             p += dt * v;
             viol = fmax(fmax(fmax(viol, lo_p - p), p - hi_p), v.abs() - vmax);
             let term = stage_cost(&w, v, vo, p, po);
-            cost += term;
+            if objective {
+                cost += term;
+            }
             rest = (zero(v) && zero(vo) && zero(po) && p.to_bits() != (-0.0_f64).to_bits())
                 .then_some(term);
             vprev = v;
@@ -885,7 +891,7 @@ impl<const N: usize> AxisState<N> {
         self.info.status = Status::MaxIterations;
         self.info.prim_res = viol;
         self.info.dual_res = f64::INFINITY;
-        self.info.objective = 0.5 * cost;
+        self.info.objective = objective.then_some(0.5 * cost);
         self.left = if !warm {
             Left::Rollout
         } else if resumed {
@@ -915,7 +921,14 @@ impl<const N: usize> AxisState<N> {
         if self.info.polish == PolishStatus::NotAttempted && self.info.polish_attempts > 0 {
             self.info.polish = PolishStatus::Failed;
         }
-        self.info.objective = objective(&self.config, data, &self.x[..self.horizon]);
+        self.info.objective = self.objective(data, self.horizon);
+    }
+
+    /// The objective of the first `t` stages of x if [`Settings::objective`] asks for it.
+    fn objective(&self, data: &AxisData<'_>, t: usize) -> Option<f64> {
+        self.settings
+            .objective
+            .then(|| objective(&self.config, data, &self.x[..t.min(N)]))
     }
 
     /// Makes the stored iterate cover `t` steps. Entries past the stored horizon repeat the
@@ -1991,13 +2004,16 @@ impl<const N: usize> AxisState<N> {
         let (vo, po) = (&data.object_velocity[..t], &data.object_position[..t]);
         let dt = self.config.dt;
         let w = self.config.weights;
+        let objective = self.settings.objective;
         let mut cost = 0.0;
         let (mut vprev, mut p) = (data.velocity, data.position);
         for k in 0..t {
             let u = ws.kappa[k];
             self.x[k] = u;
             p += dt * u;
-            cost += stage_cost(&w, u, vo[k], p, po[k]);
+            if objective {
+                cost += stage_cost(&w, u, vo[k], p, po[k]);
+            }
             let vals = [u - vprev, u, p];
             vprev = u;
             let code = ws.modes[k];
@@ -2029,7 +2045,7 @@ impl<const N: usize> AxisState<N> {
         self.exact = true;
         self.info.prim_res = viol;
         self.info.dual_res = dual;
-        self.info.objective = 0.5 * cost;
+        self.info.objective = objective.then_some(0.5 * cost);
     }
 
     /// Makes the iterate executable and returns its residuals: a rollout that keeps every rate
