@@ -287,6 +287,87 @@ fn the_vertical_axis_solves_every_new_flight_by_polishing_its_projection() {
     assert!(one_round >= 700, "{one_round} of {solves} in one round");
 }
 
+/// Where the position enters the cost linearly (β = γ), the first polish round takes the
+/// projection itself if it is a KKT point (its multipliers from one backward and one forward
+/// sweep), and solves otherwise. Over seeded random instances of that kind (ramps at the rate
+/// bound from v_now, plateaus on the velocity bound, stages with both rows on a bound, position
+/// bounds that bind), cold and along receding horizons with a new noisy reference every solve,
+/// every solved one meets the KKT conditions of the dense problem, with the multipliers the
+/// solver stores, and none with the position rows slack at its solution needs more than that
+/// round. Measured: 456 solves checked, 384 of them slack and all 384 taken as projected; 7
+/// left unsolved at ADMM's cap where the position rows bind, with the projection taken or not.
+#[test]
+fn a_projection_taken_as_the_solution_is_a_kkt_point() {
+    let mut rng = StdRng::seed_from_u64(0xacce_97ed);
+    let (mut checked, mut slack_rounds, mut unsolved) = (0, 0, 0);
+    for case in 0..120 {
+        let mut rec = qp_cases::random_box_qp_with_noise(&mut rng, [0.0, 0.05][case % 2]);
+        rec.config.weights.gamma = rec.config.weights.beta;
+        let (lo, hi) = rec.config.bounds();
+        if case % 3 == 0 {
+            // From a velocity bound, or a rate step from it, towards the farther position
+            // bound where the arm can still stop before it.
+            let up = hi[POSITION] - rec.position > rec.position - lo[POSITION];
+            let room = if up {
+                hi[POSITION] - rec.position
+            } else {
+                rec.position - lo[POSITION]
+            };
+            let speed = hi[VELOCITY] - [0.0, hi[RATE]][case % 2];
+            let braking = speed * speed / (2.0 * rec.config.limits.acceleration_max);
+            if braking + 2.0 * rec.config.dt * speed < room {
+                rec.velocity = if up { speed } else { -speed };
+            }
+        }
+        let mut s = qp_cases::patient_solver(rec.config);
+        let t = rec.object_velocity.len();
+        let (mut p, mut v) = (rec.position, rec.velocity);
+        for tick in 0..t.min(4) {
+            // A new reference every solve (the noise redrawn), from where the plan went.
+            let jitter = if tick == 0 { 0.0 } else { 0.02 };
+            let vo: Vec<f64> = rec.object_velocity[tick..]
+                .iter()
+                .map(|x| x + rng.random_range(-jitter..=jitter))
+                .collect();
+            let data = AxisData {
+                position: p,
+                velocity: v,
+                object_velocity: &vo,
+                object_position: &rec.object_position[tick..],
+            };
+            if tick > 0 {
+                s.shift(1);
+            }
+            let info = *s.solve(&data);
+            let label = format!("case {case}, tick {tick}");
+            if !info.status.is_solved() {
+                unsolved += 1;
+                break;
+            }
+            check_kkt(&label, &rec.config, &data, &s);
+            checked += 1;
+            let mut q = p;
+            let slack = s.solution().iter().all(|&u| {
+                q += rec.config.dt * u;
+                q > lo[POSITION] + 1e-6 && q < hi[POSITION] - 1e-6
+            });
+            if slack {
+                assert!(
+                    info.iterations == 0 && info.polish_attempts == 1,
+                    "{label}: {info:?}"
+                );
+                slack_rounds += 1;
+            }
+            (p, v) = (p + rec.config.dt * s.solution()[0], s.solution()[0]);
+        }
+    }
+    println!("{checked} solves checked, {slack_rounds} slack, {unsolved} unsolved");
+    assert!(
+        checked >= 400 && slack_rounds >= 300 && unsolved <= 10,
+        "{checked} checked, {slack_rounds} slack, {unsolved} unsolved"
+    );
+}
+
 #[test]
 fn solve_and_plan_do_not_allocate() {
     let ball = Ballistic::free_fall(Vector3::new(0.47, -0.01, 0.8175)).unwrap();

@@ -57,6 +57,9 @@ pub struct Workspace<const N: usize> {
     dual_scale: f64,
     /// p_T of the polished solution.
     polish_end: f64,
+    /// The largest violation of a row by the projection [`AxisState::start_projected`] set
+    /// up (its scale and p_T in `polish_scale` and `polish_end`).
+    projected_viol: f64,
     /// Whether this solve started warm. Only then does the polish search the first stages'
     /// active set on its own (the later stages' active set is worth searching against) and
     /// use all of `Settings::polish_rounds`.
@@ -77,6 +80,7 @@ impl<const N: usize> Workspace<N> {
             polish_scale: 0.0,
             dual_scale: 0.0,
             polish_end: 0.0,
+            projected_viol: 0.0,
             warm_start: false,
         }
     }
@@ -1061,6 +1065,7 @@ impl<const N: usize> AxisState<N> {
         }
         let (lo, hi) = (self.lo, self.hi);
         let (mut vprev, mut p) = (data.velocity, data.position);
+        let (mut viol, mut scale) = (0.0_f64, 0.0_f64);
         for k in 0..t {
             let v = fclamp(ws.kappa[k], lo[VELOCITY], hi[VELOCITY]);
             self.x[k] = v;
@@ -1069,6 +1074,8 @@ impl<const N: usize> AxisState<N> {
             let vals = [v - vprev, v, p];
             let mut rows = [None; CLASSES];
             for c in 0..CLASSES {
+                viol = fmax(fmax(viol, lo[c] - vals[c]), vals[c] - hi[c]);
+                scale = fmax(scale, vals[c].abs());
                 let z = fclamp(vals[c], lo[c], hi[c]);
                 // The projection's rate rows are on their bounds where it says, whatever the
                 // rounding of v_k − v_{k−1}.
@@ -1098,6 +1105,130 @@ impl<const N: usize> AxisState<N> {
             };
             vprev = v;
         }
+        ws.projected_viol = viol;
+        ws.polish_scale = scale;
+        ws.polish_end = p;
+        true
+    }
+
+    /// Installs the projection in `self.x` ([`Self::start_projected`], its rows on a bound in
+    /// `ws.modes`) as the solution if it is a KKT point of the whole problem: every row within
+    /// its bounds, no position row (which the projection does not see) on one, and
+    /// multipliers of the right signs on the rows on a bound that make every stationarity term
+    /// g_k + y_rate,k − y_rate,k+1 + y_vel,k vanish (y_rate,T = 0). They are not unique where a
+    /// stage has both rows on a bound or the first rate row is on one, so a backward sweep
+    /// carries the interval of each y_rate,k that the later stages allow, and a forward one
+    /// picks the multipliers nearest zero in them. `false`, nothing installed, where a row is
+    /// violated or no such multipliers exist within tolerance: the polish decides.
+    fn accept_projection(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> bool {
+        let t = self.horizon.min(N);
+        let eps = self.settings;
+        if t == 0 || ws.projected_viol > eps.eps_abs + eps.eps_rel * ws.polish_scale {
+            return false;
+        }
+        let (vo, po) = (&data.object_velocity[..t], &data.object_position[..t]);
+        let dt = self.config.dt;
+        let w = self.config.weights;
+        let c_p = w.beta - w.gamma;
+        // Backward: y_rate,k + y_vel,k = y_rate,k+1 − g_k, each within its row's sign set
+        // (OSQP: ≥ 0 on an upper bound, ≤ 0 on a lower one, 0 off it). An interval emptied by
+        // rounding is closed at its middle, its width the residual it leaves.
+        let (mut p_next, mut s) = (ws.polish_end, 0.0);
+        let (mut y_lo, mut y_hi) = (0.0_f64, 0.0_f64);
+        let (mut grad_norm, mut gap) = (0.0_f64, 0.0_f64);
+        for k in (0..t).rev() {
+            s += c_p * p_next - w.beta * po[k];
+            let grad = w.alpha * (self.x[k] - vo[k]) + dt * s;
+            grad_norm = fmax(grad_norm, grad.abs());
+            p_next -= dt * self.x[k];
+            let sides = sides(ws.modes[k]);
+            if sides[POSITION] != 0 {
+                return false;
+            }
+            let (mut a, mut b) = (y_lo - grad, y_hi - grad);
+            match sides[VELOCITY] {
+                1 => a = f64::NEG_INFINITY,
+                -1 => b = f64::INFINITY,
+                _ => {}
+            }
+            match sides[RATE] {
+                1 => a = fmax(a, 0.0),
+                -1 => b = fmin(b, 0.0),
+                _ => (a, b) = (fmax(a, 0.0), fmin(b, 0.0)),
+            }
+            if a > b {
+                gap = fmax(gap, a - b);
+                let mid = if sides[RATE] == 0 { 0.0 } else { 0.5 * (a + b) };
+                (a, b) = (mid, mid);
+            }
+            ws.table.gains[k] = [a, b, grad];
+            (y_lo, y_hi) = (a, b);
+        }
+        let eps_dual = eps.eps_abs + eps.eps_rel * grad_norm;
+        if gap > eps_dual {
+            return false;
+        }
+        // Forward: y_rate,k+1 = g_k + y_rate,k + y_vel,k within its interval, and the shadows
+        // s = z + y/ρ of the rows on a bound (the free rows' are the projection's already).
+        let (lo, hi) = (self.lo, self.hi);
+        let objective = eps.objective;
+        let mut cost = 0.0;
+        let (mut p, mut vprev) = (data.position, data.velocity);
+        let mut y_rate = fclamp(0.0, y_lo, y_hi);
+        let mut dual = gap;
+        for k in 0..t {
+            let u = self.x[k];
+            p += dt * u;
+            if objective {
+                cost += stage_cost(&w, u, vo[k], p, po[k]);
+            }
+            let grad = ws.table.gains[k][2];
+            let (n_lo, n_hi) = match ws.table.gains.get(k + 1) {
+                Some(&[a, b, _]) if k + 1 < t => (a, b),
+                _ => (0.0, 0.0),
+            };
+            let code = ws.modes[k];
+            let sides = sides(code);
+            let (mut c, mut d) = (n_lo - grad - y_rate, n_hi - grad - y_rate);
+            match sides[VELOCITY] {
+                1 => c = fmax(c, 0.0),
+                -1 => d = fmin(d, 0.0),
+                _ => (c, d) = (0.0, 0.0),
+            }
+            let y_vel = if c <= d {
+                fclamp(0.0, c, d)
+            } else {
+                0.5 * (c + d)
+            };
+            if code != 0 {
+                let vals = [u - vprev, u];
+                for (row, y) in [(RATE, y_rate), (VELOCITY, y_vel)] {
+                    let y = match sides[row] {
+                        1 => y.max(0.0),
+                        -1 => y.min(0.0),
+                        _ => continue,
+                    };
+                    let z = fclamp(vals[row], lo[row], hi[row]);
+                    self.s[row][k] = if y != 0.0 {
+                        z + y / self.rho_at(row, k)
+                    } else {
+                        z
+                    };
+                }
+            }
+            let next = grad + y_rate + y_vel;
+            let kept = fclamp(next, n_lo, n_hi);
+            dual = fmax(dual, (next - kept).abs());
+            y_rate = kept;
+            vprev = u;
+        }
+        ws.dual_scale = grad_norm;
+        self.info.status = Status::Solved;
+        self.info.polish = PolishStatus::Success;
+        self.exact = true;
+        self.info.prim_res = ws.projected_viol;
+        self.info.dual_res = dual;
+        self.info.objective = objective.then_some(0.5 * cost);
         true
     }
 
@@ -1419,6 +1550,15 @@ impl<const N: usize> AxisState<N> {
             h = signature_step(h, code);
         }
         self.guess_signature = h;
+        // A projection is the optimum itself wherever the position rows it does not see are
+        // slack: the first round checks that before it solves anything.
+        let prepaid = start == PolishStart::Prepared && self.spend(POLISH_ROUND_WORK);
+        if prepaid {
+            self.info.polish_attempts += 1;
+            if self.accept_projection(data, ws) {
+                return RoundsEnd::Accepted;
+            }
+        }
         if start != PolishStart::Guess && start != PolishStart::RolledOut {
             // Chains the shift and the new state made inconsistent, or whose ramps the
             // projection's rounding left a step off the rate bound.
@@ -1427,7 +1567,7 @@ impl<const N: usize> AxisState<N> {
         // Where the work budget stops the rounds unfinished, the working set they would go on
         // from is carried to the next solve; where they spend their rounds, ADMM goes on
         // instead (those rounds were not settling).
-        let end = self.polish_rounds(data, ws);
+        let end = self.polish_rounds(data, ws, prepaid);
         if matches!(end, RoundsEnd::OutOfBudget { .. }) {
             for k in 0..t {
                 self.strong[k] = (self.strong[k] & STRONG_BITS) | (ws.modes[k] << 4);
@@ -1437,8 +1577,14 @@ impl<const N: usize> AxisState<N> {
         end
     }
 
-    /// The polish rounds from the working set in `ws.modes`.
-    fn polish_rounds(&mut self, data: &AxisData<'_>, ws: &mut Workspace<N>) -> RoundsEnd {
+    /// The polish rounds from the working set in `ws.modes`; the first one's work already
+    /// spent if `prepaid` (by [`Self::accept_projection`]'s check).
+    fn polish_rounds(
+        &mut self,
+        data: &AxisData<'_>,
+        ws: &mut Workspace<N>,
+        prepaid: bool,
+    ) -> RoundsEnd {
         let mut solved = false;
         // From a cold start's guess (the bound-respecting rollout) the rounds rarely settle,
         // and where a work budget is tight they are better spent on ADMM.
@@ -1447,11 +1593,13 @@ impl<const N: usize> AxisState<N> {
         } else {
             self.settings.polish_rounds.min(COLD_POLISH_ROUNDS)
         };
-        for _ in 0..rounds {
-            if !self.spend(POLISH_ROUND_WORK) {
-                return RoundsEnd::OutOfBudget { solved };
+        for round in 0..rounds {
+            if !(prepaid && round == 0) {
+                if !self.spend(POLISH_ROUND_WORK) {
+                    return RoundsEnd::OutOfBudget { solved };
+                }
+                self.info.polish_attempts += 1;
             }
-            self.info.polish_attempts += 1;
             if !self.polish_solve(data, ws) {
                 solved = false;
                 self.repair_chains(data.velocity, self.horizon, ws);
