@@ -849,8 +849,9 @@ impl<const N: usize> AxisState<N> {
     /// A solve without work: the warm start (`warm`; cold, the rollout that follows the object,
     /// as [`Self::extend_warm_start`] starts it) made bound-respecting in one light sweep that
     /// also adds up its primal residual (and its objective, [`Settings::objective`]); its dual
-    /// residual is not evaluated (∞). The next solve starts as this one would have: from the same kind of warm start, and a
-    /// rollout again from its own state (so a cold one writes no rows here).
+    /// residual is not evaluated (∞). The next solve starts as this one would have: from the
+    /// same kind of warm start, and a rollout again from its own state (so a cold one writes no
+    /// rows here).
     fn idle(&mut self, data: &AxisData<'_>, warm: bool, resumed: bool, carried: bool) {
         let t = self.horizon.min(N);
         let dt = self.config.dt;
