@@ -1170,8 +1170,7 @@ impl<const N: usize> AxisState<N> {
             return false;
         }
         // Forward: y_rate,k+1 = g_k + y_rate,k + y_vel,k within its interval, and the shadows
-        // s = z + y/ρ of the rows on a bound (the free rows' are the projection's already).
-        let (lo, hi) = (self.lo, self.hi);
+        // of the rows on a bound (the free rows' are the projection's already).
         let objective = eps.objective;
         let mut cost = 0.0;
         let (mut p, mut vprev) = (data.position, data.velocity);
@@ -1201,20 +1200,9 @@ impl<const N: usize> AxisState<N> {
             } else {
                 0.5 * (c + d)
             };
-            if code != 0 {
-                let vals = [u - vprev, u];
-                for (row, y) in [(RATE, y_rate), (VELOCITY, y_vel)] {
-                    let y = match sides[row] {
-                        1 => y.max(0.0),
-                        -1 => y.min(0.0),
-                        _ => continue,
-                    };
-                    let z = fclamp(vals[row], lo[row], hi[row]);
-                    self.s[row][k] = if y != 0.0 {
-                        z + y / self.rho_at(row, k)
-                    } else {
-                        z
-                    };
+            for (c, value, y) in [(RATE, u - vprev, y_rate), (VELOCITY, u, y_vel)] {
+                if sides[c] != 0 {
+                    self.s[c][k] = self.shadow(c, k, value, y, sides[c]);
                 }
             }
             let next = grad + y_rate + y_vel;
@@ -2175,18 +2163,7 @@ impl<const N: usize> AxisState<N> {
             }
             let sides = sides(code);
             for c in 0..CLASSES {
-                let z = fclamp(vals[c], self.lo[c], self.hi[c]);
-                let y = ws.scratch[c][k];
-                let y = match sides[c] {
-                    1 => y.max(0.0),
-                    -1 => y.min(0.0),
-                    _ => 0.0,
-                };
-                self.s[c][k] = if y != 0.0 {
-                    z + y / self.rho_at(c, k)
-                } else {
-                    z
-                };
+                self.s[c][k] = self.shadow(c, k, vals[c], ws.scratch[c][k], sides[c]);
             }
         }
         self.info.status = Status::Solved;
@@ -2195,6 +2172,23 @@ impl<const N: usize> AxisState<N> {
         self.info.prim_res = viol;
         self.info.dual_res = dual;
         self.info.objective = objective.then_some(0.5 * cost);
+    }
+
+    /// The shadow s = z + y/ρ of row `c` of stage `k` with constraint value `value` and
+    /// multiplier `y` on the row's `side` (1 upper, −1 lower, 0 free): a wrong-signed y (within
+    /// the check's tolerance) is clipped to 0, and a row without one keeps s = z.
+    fn shadow(&self, c: usize, k: usize, value: f64, y: f64, side: i8) -> f64 {
+        let z = fclamp(value, self.lo[c], self.hi[c]);
+        let y = match side {
+            1 => y.max(0.0),
+            -1 => y.min(0.0),
+            _ => 0.0,
+        };
+        if y != 0.0 {
+            z + y / self.rho_at(c, k)
+        } else {
+            z
+        }
     }
 
     /// Makes the iterate executable and returns its residuals: a rollout that keeps every rate
