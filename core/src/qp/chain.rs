@@ -36,26 +36,32 @@ pub(crate) const RATE_LOWER: u8 = 1;
 pub(crate) const RATE_UPPER: u8 = 2;
 
 /// The pieces of the derivative on either side of the minimiser, in one ring: the left stack
-/// from `left_start` up, the right one from `right_end` down. A piece of positive length is a
-/// linear piece, its slope the number of stages since `birth` (the stage before whose term it
-/// was made flat); one of negative length −J is a jump of the derivative by J > 0 (where a
-/// stage's minimiser was at a kink of its cost-to-come or at the domain's end).
+/// from `left_start` up to `left_top` (exclusive), the right one from `right_top` up to
+/// `right_end` (exclusive), every index kept wrapped so that a push or a pop moves one by one
+/// step. A piece of positive length is a linear piece, its slope the number of stages since
+/// `birth` (the stage before whose term it was made flat); one of negative length −J is a jump
+/// of the derivative by J > 0 (where a stage's minimiser was at a kink of its cost-to-come or at
+/// the domain's end).
 struct Pieces<'a> {
     length: &'a mut [f64],
     birth: &'a mut [f64],
     left_start: usize,
+    left_top: usize,
     left: usize,
+    right_top: usize,
     right_end: usize,
     right: usize,
+    /// Free slots: capacity less both stacks.
+    free: usize,
 }
 
 impl Pieces<'_> {
-    fn cap(&self) -> usize {
-        self.length.len()
+    fn next(&self, i: usize) -> usize {
+        if i + 1 == self.length.len() { 0 } else { i + 1 }
     }
 
-    fn wrap(&self, i: usize) -> usize {
-        if i >= self.cap() { i - self.cap() } else { i }
+    fn prev(&self, i: usize) -> usize {
+        if i == 0 { self.length.len() - 1 } else { i - 1 }
     }
 
     /// Pushes a piece next to the minimiser, on its left; nothing if `length` is 0. `false` if
@@ -64,13 +70,15 @@ impl Pieces<'_> {
         if length == 0.0 {
             return true;
         }
-        if self.left + self.right >= self.cap() {
+        if self.free == 0 {
             return false;
         }
-        let i = self.wrap(self.left_start + self.left);
+        let i = self.left_top;
         self.length[i] = length;
         self.birth[i] = birth;
+        self.left_top = self.next(i);
         self.left += 1;
+        self.free -= 1;
         true
     }
 
@@ -79,27 +87,33 @@ impl Pieces<'_> {
         if length == 0.0 {
             return true;
         }
-        if self.left + self.right >= self.cap() {
+        if self.free == 0 {
             return false;
         }
-        self.right += 1;
-        let i = self.wrap(self.right_end + self.cap() - self.right);
+        let i = self.prev(self.right_top);
         self.length[i] = length;
         self.birth[i] = birth;
+        self.right_top = i;
+        self.right += 1;
+        self.free -= 1;
         true
     }
 
     /// The piece next to the minimiser on its left, taken off (the stack is not empty).
     fn pop_left(&mut self) -> (f64, f64) {
+        let i = self.prev(self.left_top);
+        self.left_top = i;
         self.left -= 1;
-        let i = self.wrap(self.left_start + self.left);
+        self.free += 1;
         (self.length[i], self.birth[i])
     }
 
     /// The piece next to the minimiser on its right, taken off.
     fn pop_right(&mut self) -> (f64, f64) {
-        let i = self.wrap(self.right_end + self.cap() - self.right);
+        let i = self.right_top;
+        self.right_top = self.next(i);
         self.right -= 1;
+        self.free += 1;
         (self.length[i], self.birth[i])
     }
 
@@ -113,15 +127,16 @@ impl Pieces<'_> {
                 return;
             }
             amount -= length.max(0.0);
-            self.left_start = self.wrap(i + 1);
+            self.left_start = self.next(i);
             self.left -= 1;
+            self.free += 1;
         }
     }
 
     /// Cuts `amount` off the right stack's outer end.
     fn trim_right(&mut self, mut amount: f64) {
         while self.right > 0 {
-            let i = self.wrap(self.right_end + self.cap() - 1);
+            let i = self.prev(self.right_end);
             let length = self.length[i];
             if length > amount {
                 self.length[i] -= amount;
@@ -130,6 +145,7 @@ impl Pieces<'_> {
             amount -= length.max(0.0);
             self.right_end = i;
             self.right -= 1;
+            self.free += 1;
         }
     }
 }
@@ -161,13 +177,17 @@ pub(crate) fn project(
     if t == 0 || active.len() < t || length.len() != birth.len() || length.len() <= 2 * t {
         return false;
     }
+    let free = length.len();
     let mut pieces = Pieces {
         length,
         birth,
         left_start: 0,
+        left_top: 0,
         left: 0,
+        right_top: 0,
         right_end: 0,
         right: 0,
+        free,
     };
     // The derivative is 0 on the flat piece [f1, f2] (made before this stage's term), the
     // domain is [lo, hi].
