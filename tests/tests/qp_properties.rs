@@ -643,21 +643,27 @@ fn planner_finds_the_catching_point_and_shrinks_the_horizon() {
     panic!("no contact within 0.4 s");
 }
 
-/// The catcher's planner with its shared work budget on the fixture-like drop (dt = 4 ms): no
-/// plan spends more than the budget, and every first velocity respects the bounds. At the
-/// catcher's budget the cold first plan is already the optimum (the vertical axis's cold
-/// projection); at the smallest budgets that leave every axis a round within a few plans it is
-/// Degraded, the iteration continues across plans until it converges, and the result then
-/// equals the unbudgeted plan's.
+/// The catcher's planner with its shared work budget on the fixture-like drop: no plan spends
+/// more than the budget, and every first velocity respects the bounds. At 4 ms and the budget
+/// that fits its tick the cold first plan is already the optimum (the vertical axis's cold
+/// projection and a round for each other axis that is not at rest); at the smallest budget, 4
+/// (two polish rounds a plan), it is Degraded at either step, the iteration continues across
+/// plans until it converges, and the result then equals the unbudgeted plan's.
 #[test]
 fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
+    use softcatch_core::catcher::PLANNER_WORK_BUDGET;
     let default = softcatch_core::catcher::CatcherConfig::default().planner;
     assert_eq!(
-        default.work_budget,
-        softcatch_core::catcher::PLANNER_WORK_BUDGET
+        (default.dt, default.work_budget),
+        (4e-3, PLANNER_WORK_BUDGET)
     );
-    for budget in [default.work_budget, 6] {
+    for (dt, budget) in [
+        (4e-3, PLANNER_WORK_BUDGET),
+        (4e-3, 4),
+        (1e-3, PLANNER_WORK_BUDGET),
+    ] {
         let budgeted = PlannerConfig {
+            dt,
             work_budget: budget,
             ..default
         };
@@ -667,9 +673,14 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
         };
         let mut planners: [Box<Planner<CAP>>; 2] =
             [budgeted, free].map(|c| Box::new(Planner::new(c).unwrap()));
-        let release = Vector3::new(0.45, 0.0, 0.5 + 0.27 + 0.0475);
+        // Released 2 and 3 cm off the plate, so that x, y and z each need a polish round (the
+        // rotations, at rest on their zero reference, none).
+        let release = Vector3::new(0.47, 0.03, 0.5 + 0.27 + 0.0475);
         let ball = Ballistic::free_fall(release).unwrap();
-        let pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+        // The plate follows the budgeted plans, as the catcher's does: each plan starts where
+        // the last one's first step took it.
+        let mut pose = Pose::new(Vector3::new(0.45, 0.0, 0.5), UnitQuaternion::identity());
+        let mut twist = Twist::default();
         for p in &mut planners {
             p.reset(UnitQuaternion::identity());
             // Bounds of the size the catcher derives from the arm at its catch pose.
@@ -679,16 +690,19 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
         for k in 0..10 {
             let now = k as f64 * budgeted.dt;
             let [b, f] = &mut planners;
-            let plan = *b.plan(now, &pose, &Twist::default(), &ball, 0.0);
-            let reference = *f.plan(now, &pose, &Twist::default(), &ball, 0.0);
+            let plan = *b.plan(now, &pose, &twist, &ball, 0.0);
+            let reference = *f.plan(now, &pose, &twist, &ball, 0.0);
             assert_eq!(reference.status, PlanStatus::Planned);
             let work: u32 = plan.axes.iter().map(|a| a.work).sum();
             assert!(work <= budget, "budget {budget}, plan {k}: {work}");
             let dv = 6.7 * budgeted.dt;
-            assert!(plan.velocity[2].abs() <= dv + 1e-12, "plan {k}: {plan:?}");
+            assert!(
+                (plan.velocity[2] - twist.linear.z).abs() <= dv + 1e-12,
+                "plan {k}: {plan:?}"
+            );
             if k == 0 {
                 let needed: u32 = reference.axes.iter().map(|a| a.work).sum();
-                if budget == default.work_budget {
+                if budget == PLANNER_WORK_BUDGET {
                     assert_eq!(plan.status, PlanStatus::Planned, "{plan:?}");
                 } else {
                     assert_eq!(
@@ -704,16 +718,19 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
                 for i in 0..6 {
                     assert!(
                         (plan.velocity[i] - reference.velocity[i]).abs() < 1e-6,
-                        "budget {budget}, plan {k}"
+                        "dt {dt}, budget {budget}, plan {k}"
                     );
                 }
             }
+            twist.linear = Vector3::new(plan.velocity[0], plan.velocity[1], plan.velocity[2]);
+            pose.position += twist.linear * budgeted.dt;
         }
         let k = converged_at.expect("the budgeted solve converges over plans");
-        println!("budget {budget}: the cold solve converged in plan {k}");
-        // Measured: plan 0 at the catcher's budget; plan 2 at 6, one round each for the vertical
-        // axis and two others a plan (plan 4 while the vertical one was granted two).
-        assert!(k <= 3, "budget {budget}: {k}");
+        println!("dt {dt}, budget {budget}: the cold solve converged in plan {k}");
+        // Measured: plan 0 at 4 ms and its budget; at budget 4, the vertical axis's round and
+        // one more a plan, plan 2 at 4 ms and plan 3 at 1 ms (x's cold solve takes two rounds,
+        // y's one); plan 5 at 4 ms where the rotations at rest took a round each to be solved.
+        assert!(k <= 3, "dt {dt}, budget {budget}: {k}");
     }
     // Less than two polish rounds (the vertical axis's and one more) is refused, naming the field.
     let e = Planner::<CAP>::new(PlannerConfig {
@@ -1312,7 +1329,8 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
 /// A held axis (a rotation: a zero reference) given no work from rest or near it, cold and
 /// warm: its plan, residual and objective are those of the whole sweep written out here, to
 /// the bit, whatever signs of zero its state and reference carry (seeded cases); without the
-/// objective (`Settings::objective` off), the same plan and residual.
+/// objective (`Settings::objective` off), the same plan and residual. Where it is at rest and
+/// its position costs nothing to keep, the solve is instead solved at x ≡ +0 without work.
 #[test]
 fn a_held_axis_without_work_is_the_whole_sweep_to_the_bit() {
     let dt = 1e-3;
@@ -1328,6 +1346,7 @@ fn a_held_axis_without_work_is_the_whole_sweep_to_the_bit() {
     };
     let (lo, hi) = config.bounds();
     let mut rng = StdRng::seed_from_u64(0x0e1d_2e57);
+    let (mut rests, mut sweeps) = (0, 0);
     for case in 0..200 {
         let t = rng.random_range(1..=400);
         // Zeros of either sign, with a few stages off zero.
@@ -1407,6 +1426,28 @@ fn a_held_axis_without_work_is_the_whole_sweep_to_the_bit() {
                 plan.push(u);
                 v = u;
             }
+            // At rest on a zero reference with a position that costs nothing to keep, x ≡ 0 is
+            // the optimum, and the solver says so without work; the sweep gives the same values
+            // (zeros of either sign).
+            let w = config.weights;
+            let at_rest = velocity == 0.0
+                && vo.iter().chain(&po).all(|&x| x == 0.0)
+                && (position == 0.0 || w.beta == w.gamma);
+            if at_rest {
+                rests += 1;
+                assert_eq!(info.status, Status::Solved, "case {case}: {info:?}");
+                assert!(plan.iter().all(|&u| u == 0.0), "case {case}");
+                assert!(
+                    s.solution().iter().all(|&u| u.to_bits() == 0),
+                    "case {case}"
+                );
+                assert_eq!((info.prim_res, info.dual_res), (0.0, 0.0), "case {case}");
+                assert_eq!(info.objective, objective.then_some(0.0), "case {case}");
+                assert_eq!(info.work, 0, "case {case}");
+                continue;
+            }
+            sweeps += 1;
+            assert_eq!(info.status, Status::MaxIterations, "case {case}: {info:?}");
             let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert_eq!(
                 bits(s.solution()),
@@ -1425,6 +1466,11 @@ fn a_held_axis_without_work_is_the_whole_sweep_to_the_bit() {
             );
         }
     }
+    println!("{rests} solves at rest, {sweeps} sweeps");
+    assert!(
+        rests >= 50 && sweeps >= 200,
+        "{rests} at rest, {sweeps} sweeps"
+    );
 }
 
 /// A planner whose work budget is below one polish round per axis (1 ms steps, T ≈ 400, every

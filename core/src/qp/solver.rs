@@ -614,6 +614,11 @@ impl<const N: usize> AxisState<N> {
         let start = core::mem::replace(&mut self.start, (data.position, data.velocity));
         let stored = self.horizon;
         ws.warm_start = warm;
+        // An exact plan whose problem is its tail is kept in O(1) below; at rest or not.
+        if !(self.tail && exact) && self.settle_at_rest(data, t) {
+            self.horizon = t;
+            return &self.info;
+        }
         if self.settings.work_budget == 0 && !warm {
             // Cold without work: the rollout alone, no rows (the next solve starts cold).
             self.horizon = t;
@@ -841,6 +846,40 @@ impl<const N: usize> AxisState<N> {
         self.info.status = Status::Solved;
         self.info.prim_res = prim;
         self.info.dual_res = dual;
+        self.info.objective = self.objective(data, t);
+        self.exact = true;
+        true
+    }
+
+    /// Installs x ≡ 0 where it is the exact optimum: the axis at rest (v_now = 0) strictly
+    /// inside its bounds, on a zero reference, and its position costing nothing to keep
+    /// (p_now = 0 or β = γ). The cost's gradient then vanishes at x ≡ 0 and no row is on a
+    /// bound, so every multiplier is 0: a KKT point found without work, in one scan of the
+    /// reference and one of the rows written (a held rotation's usual problem). `false`,
+    /// nothing changed, otherwise.
+    fn settle_at_rest(&mut self, data: &AxisData<'_>, t: usize) -> bool {
+        let t = t.min(N);
+        let w = self.config.weights;
+        let p = data.position;
+        let inside = |c: usize, x: f64| self.lo[c] < x && x < self.hi[c];
+        if data.velocity != 0.0
+            || !(inside(RATE, 0.0) && inside(VELOCITY, 0.0) && inside(POSITION, p))
+            || (p != 0.0 && w.beta != w.gamma)
+        {
+            return false;
+        }
+        let zero = |r: &[f64]| r.iter().all(|&x| x == 0.0);
+        if !(zero(&data.object_velocity[..t]) && zero(&data.object_position[..t])) {
+            return false;
+        }
+        self.x[..t].fill(0.0);
+        self.strong[..t].fill(0);
+        self.s[RATE][..t].fill(0.0);
+        self.s[VELOCITY][..t].fill(0.0);
+        self.s[POSITION][..t].fill(p);
+        self.info.status = Status::Solved;
+        self.info.prim_res = 0.0;
+        self.info.dual_res = 0.0;
         self.info.objective = self.objective(data, t);
         self.exact = true;
         true
