@@ -18,9 +18,9 @@
 //! warm_up = true                 # plan a made-up catch on Idle ticks to keep the code warm
 //!
 //! [planner]
-//! dt = 0.004                      # s, a whole number of controller periods
+//! dt = 0.001                      # s, a whole number of controller periods (0.004: 4 ms)
 //! velocity_max = 1.7              # m/s, a cap on the bounds the joint limits give
-//! work_budget = 30                # a plan's solves together, in iteration equivalents (at least 4)
+//! work_budget = 4                 # a plan's solves together, in iteration equivalents (at least 4)
 //!
 //! [controller]
 //! damping = "double-diagonalisation"   # or "element-wise" (the paper's)

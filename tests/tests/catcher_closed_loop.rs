@@ -6,11 +6,12 @@
 //! tracker), fed as a fresh ballistic estimate until the catcher leaves PreCatch.
 
 use softcatch_core::catcher::{
-    Catcher, CatcherConfig, CatcherError, FaultReason, Method, ObjectObservation, Phase, Status,
-    TickInput, TickOutput,
+    Catcher, CatcherConfig, CatcherError, FaultReason, Method, ObjectObservation,
+    PLANNER_WORK_BUDGET_4MS, Phase, Status, TickInput, TickOutput,
 };
 use softcatch_core::contact::ContactConfig;
 use softcatch_core::learn::{HumanVariableStiffness, Kmp};
+use softcatch_core::plan::PlannerConfig;
 use softcatch_core::predict::{Ballistic, GRAVITY};
 use softcatch_core::{InputError, Vector7};
 use softcatch_fixtures::{Observation, Plant, PlantConfig, RunStatus};
@@ -26,9 +27,14 @@ fn contact_for(plant: &PlantConfig) -> ContactConfig {
 }
 
 fn catcher(method: Method, plant: &PlantConfig) -> Box<Catcher> {
+    catcher_with(method, plant, CatcherConfig::default().planner)
+}
+
+fn catcher_with(method: Method, plant: &PlantConfig, planner: PlannerConfig) -> Box<Catcher> {
     let config = CatcherConfig {
         method,
         contact: contact_for(plant),
+        planner,
         ..CatcherConfig::default()
     };
     let model = (method != Method::FpIc).then(model);
@@ -86,9 +92,13 @@ struct Catch {
 }
 
 fn run_catch(method: Method, ticks: usize) -> Catch {
+    run_catch_with(method, ticks, CatcherConfig::default().planner)
+}
+
+fn run_catch_with(method: Method, ticks: usize, planner: PlannerConfig) -> Catch {
     let config = PlantConfig::default();
     let mut plant = Plant::new(config).unwrap();
-    let mut c = catcher(method, &config);
+    let mut c = catcher_with(method, &config, planner);
     let mut out = TickOutput::default();
     let mut r = Catch {
         status: RunStatus::Running,
@@ -157,7 +167,7 @@ fn report(method: Method, r: &Catch) {
         "{method:?}: outcome {:?}, phase {:?}, ball on plate {} ({:.3} m off-centre, rolling at \
          {:.3} m/s), F_max sensor {:.1} N, \
          F_max contact (truth) {:.1} N, relative velocity at impact {:?} m/s (predicted {:?}), \
-         contact declared at tick {:?}, hold at {:?}, smallest PreCatch twist scale {:.3}, \
+         contact declared at tick {:?}, hold at {:?}, smallest PreCatch twist scale {:.5}, \
          PreCatch tracking error ≤ {:.1} mm",
         r.status,
         r.phase,
@@ -191,32 +201,48 @@ fn fp_ic_catches_the_27_cm_drop() {
     assert_eq!(r.phase, Phase::Hold, "{r:?}");
 }
 
-/// The velocity-matching methods on this fixture: each plan's bounds come from the joint limits
-/// at the arm's configuration, so the plan is one the arm can follow — the joint-speed safety
-/// net never scales it, the plate meets the ball well below FP-IC's closing speed, and the
-/// closing speed the last plan forecast is the one measured. The catch must complete: Hold
-/// reached, the ball on the plate 2 s after release, no safety stop.
+/// The velocity-matching methods on this fixture, with the default planner (1 ms) and the 4 ms
+/// one: each plan's bounds come from the joint limits at the arm's configuration, so the plan
+/// is one the arm can follow. The joint-speed safety net leaves the 4 ms plans alone and
+/// trims the 1 ms ones by at most 0.1 %: on the last PreCatch tick the impact forecast that
+/// follows the plan has grown the joint-velocity jump it reserves by a tick's worth (0.16 %),
+/// and the plate is on its bound. The plate meets the ball well below FP-IC's closing speed,
+/// and the closing speed the last plan forecast is the one measured. The catch must complete:
+/// Hold reached, the ball on the plate 2 s after release, no safety stop.
 fn check_velocity_matching(method: Method) {
     let fp = run_catch(Method::FpIc, 2000);
-    let r = run_catch(method, 2000);
-    report(method, &r);
-    let v = r.relative_velocity_at_impact.unwrap();
     let v_fp = fp.relative_velocity_at_impact.unwrap();
-    assert!(
-        v < v_fp - 0.5,
-        "too little velocity matching: {v} vs FP-IC {v_fp}"
-    );
-    let planned = r.predicted_relative_velocity.unwrap().abs();
-    assert!(
-        (planned - v).abs() < 0.1,
-        "planned {planned} m/s, measured {v} m/s"
-    );
-    assert_eq!(r.pre_catch_twist_scale, 1.0, "the plan was scaled: {r:?}");
-    // The plan is tracked by the 750 N/m impedance with its acceleration fed forward (8.3 mm
-    // at most here); an untracked plan drifts by the ≈ 8 cm the plate travels before contact.
-    assert!(r.pre_catch_tracking_error < 0.03, "{r:?}");
-    assert!(r.ball_on_plate, "{r:?}");
-    assert_eq!(r.phase, Phase::Hold, "{r:?}");
+    let default = CatcherConfig::default().planner;
+    let four_ms = PlannerConfig {
+        dt: 4e-3,
+        work_budget: PLANNER_WORK_BUDGET_4MS,
+        ..default
+    };
+    for (planner, least_scale) in [(default, 0.999), (four_ms, 1.0)] {
+        let r = run_catch_with(method, 2000, planner);
+        println!("planner every {} ms:", planner.dt * 1e3);
+        report(method, &r);
+        let v = r.relative_velocity_at_impact.unwrap();
+        assert!(
+            v < v_fp - 0.5,
+            "too little velocity matching: {v} vs FP-IC {v_fp}"
+        );
+        let planned = r.predicted_relative_velocity.unwrap().abs();
+        assert!(
+            (planned - v).abs() < 0.1,
+            "planned {planned} m/s, measured {v} m/s"
+        );
+        assert!(
+            r.pre_catch_twist_scale >= least_scale,
+            "the plan was scaled: {r:?}"
+        );
+        // The plan is tracked by the 750 N/m impedance with its acceleration fed forward (11 mm
+        // at most here); an untracked plan drifts by the ≈ 8 cm the plate travels before
+        // contact.
+        assert!(r.pre_catch_tracking_error < 0.03, "{r:?}");
+        assert!(r.ball_on_plate, "{r:?}");
+        assert_eq!(r.phase, Phase::Hold, "{r:?}");
+    }
 }
 
 #[test]

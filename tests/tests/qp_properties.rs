@@ -651,14 +651,14 @@ fn planner_finds_the_catching_point_and_shrinks_the_horizon() {
 /// plans until it converges, and the result then equals the unbudgeted plan's.
 #[test]
 fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
-    use softcatch_core::catcher::PLANNER_WORK_BUDGET;
+    use softcatch_core::catcher::{PLANNER_WORK_BUDGET, PLANNER_WORK_BUDGET_4MS};
     let default = softcatch_core::catcher::CatcherConfig::default().planner;
     assert_eq!(
         (default.dt, default.work_budget),
-        (4e-3, PLANNER_WORK_BUDGET)
+        (1e-3, PLANNER_WORK_BUDGET)
     );
     for (dt, budget) in [
-        (4e-3, PLANNER_WORK_BUDGET),
+        (4e-3, PLANNER_WORK_BUDGET_4MS),
         (4e-3, 4),
         (1e-3, PLANNER_WORK_BUDGET),
     ] {
@@ -702,7 +702,7 @@ fn a_work_budget_bounds_each_plan_and_the_solve_continues_over_plans() {
             );
             if k == 0 {
                 let needed: u32 = reference.axes.iter().map(|a| a.work).sum();
-                if budget == PLANNER_WORK_BUDGET {
+                if budget == PLANNER_WORK_BUDGET_4MS {
                     assert_eq!(plan.status, PlanStatus::Planned, "{plan:?}");
                 } else {
                     assert_eq!(

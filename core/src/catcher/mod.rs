@@ -26,17 +26,17 @@
 //! - Redundancy: the null space follows the joint rates of the desired twist with the smallest
 //!   peak ratio to the limits and the posture they integrate to
 //!   ([`CatcherConfig::follow_null_space`]), the distribution the bounds assume.
-//! - Planning: the planner runs with its own step Δt (default 4 ms) and is re-solved every
-//!   Δt / T ticks (T the control period, 1 ms). Between solves the desired velocity moves
-//!   linearly to the plan's first velocity, reaching it on the step's last tick; the slope is
-//!   fed forward as the desired acceleration, and the desired pose integrates the ramp. A 4 ms
-//!   step keeps the horizon of a 27 cm drop near 100 stages; `Planner<PLANNER_CAPACITY>` holds
-//!   a 1 ms planner's too (`planner.dt = 0.001`). Without a plan (the object gone) the plate
-//!   brakes at its bounds.
+//! - Planning: the planner runs with its own step Δt (default 1 ms, the control period T) and
+//!   is re-solved every Δt / T ticks: every tick by default. With a longer step (4 ms,
+//!   `planner.dt = 0.004`, a quarter of the horizon's stages) the desired velocity moves
+//!   linearly between solves to the plan's first velocity, reaching it on the step's last tick;
+//!   the slope is fed forward as the desired acceleration, and the desired pose integrates the
+//!   ramp. `Planner<PLANNER_CAPACITY>` holds a 1 ms planner's horizon of a 0.45 m drop. Without
+//!   a plan (the object gone) the plate brakes at its bounds.
 //! - Each solve starts from the *desired* state (the integrated pose and the velocity last
 //!   commanded), not the measured one. The measured pose enters once, on entering PreCatch.
 //! - Worst-case planning time: a planning tick's solves share the planner's work budget,
-//!   [`PLANNER_WORK_BUDGET`] = 30 iteration equivalents by default
+//!   [`PLANNER_WORK_BUDGET`] = 4 iteration equivalents by default, the least, two polish rounds
 //!   ([`PlannerConfig::work_budget`]); while a solve is unfinished the plan is
 //!   [`PlanStatus::Degraded`], its bound-respecting iterate is executed, and the next plan
 //!   continues from it: ADMM from its iterate, or the polish from its working set where the
@@ -104,8 +104,16 @@ pub const VERTICAL_WEIGHTS: crate::qp::Weights = crate::qp::Weights {
     gamma: 2.0,
 };
 
-/// The default [`PlannerConfig::work_budget`] of the catcher's planner (module docs).
-pub const PLANNER_WORK_BUDGET: u32 = 30;
+/// The default [`PlannerConfig::work_budget`] of the catcher's planner (module docs): the
+/// least the planner takes, the vertical axis's polish round and one more, so that a plan fits
+/// within the 1 ms tick it was asked in. Where every estimate is a new flight (a tracker's),
+/// x and y then take the second round in turns. A 4 ms planner (`planner.dt = 0.004`) has room
+/// for [`PLANNER_WORK_BUDGET_4MS`].
+pub const PLANNER_WORK_BUDGET: u32 = 4;
+
+/// The work budget that fits a 4 ms planner's tick, the default before the planner re-planned
+/// every tick: set it with `planner.dt = 0.004`.
+pub const PLANNER_WORK_BUDGET_4MS: u32 = 30;
 
 /// Standard gravity, m/s².
 const STANDARD_GRAVITY: f64 = 9.806_65;
@@ -132,7 +140,7 @@ pub struct CatcherConfig {
     pub method: Method,
     /// The velocity-matching planner. Its velocity and acceleration bounds are caps on the
     /// bounds each plan takes from the arm ([`CatcherConfig::plan_bounds`]). Default:
-    /// [`PlannerConfig::default`] with `dt` = 4 ms, `work_budget` = [`PLANNER_WORK_BUDGET`]
+    /// [`PlannerConfig::default`] with `dt` = 1 ms, `work_budget` = [`PLANNER_WORK_BUDGET`]
     /// (module docs) and the caps at the Panda's Cartesian limits (1.7 m/s, 13 m/s², 2.5 rad/s,
     /// 25 rad/s²) instead of the paper's planning constants.
     pub planner: PlannerConfig,
@@ -240,7 +248,7 @@ impl Default for CatcherConfig {
         Self {
             method: Method::default(),
             planner: PlannerConfig {
-                dt: 4e-3,
+                dt: 1e-3,
                 work_budget: PLANNER_WORK_BUDGET,
                 weights_vertical: VERTICAL_WEIGHTS,
                 velocity_max: cartesian.translational_velocity,
