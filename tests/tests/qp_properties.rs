@@ -1326,6 +1326,100 @@ fn a_solve_without_work_keeps_its_warm_start_and_the_next_goes_on() {
     }
 }
 
+/// An axis at rest on a zero reference, with either weights (β > γ, and β = γ where a position
+/// off zero costs nothing to keep) and its position at zero, inside its bounds, on one, or just
+/// off one: the solve is Clarabel's optimum and a KKT point of the dense problem, and it spends
+/// no work exactly where x ≡ 0 is the optimum with every row strictly inside its bounds (seeded
+/// cases; a tiny velocity or reference entry makes a case not at rest).
+#[test]
+fn an_axis_at_rest_is_solved_at_zero_without_work_where_that_is_the_optimum() {
+    let mut rng = StdRng::seed_from_u64(0x5e77_1ed0);
+    let (mut settled, mut solved) = (0, 0);
+    let mut worst = [0.0_f64; 2];
+    for case in 0..120 {
+        let weights = if case % 2 == 0 {
+            Weights::PAPER_XY
+        } else {
+            Weights::PAPER_Z
+        };
+        let config = AxisConfig {
+            weights,
+            limits: AxisLimits {
+                position_min: -0.5,
+                position_max: 0.5,
+                velocity_max: 2.5,
+                acceleration_max: 25.0,
+            },
+            dt: 1e-3,
+        };
+        let t = rng.random_range(1..=300);
+        let position = match (case / 2) % 5 {
+            0 => 0.0,
+            1 => rng.random_range(-0.4..0.4),
+            2 => 0.5,
+            3 => -0.5 + 1e-9,
+            _ => rng.random_range(-1e-12..1e-12),
+        };
+        let velocity = if rng.random_bool(0.8) { 0.0 } else { 1e-9 };
+        let (mut vo, po) = (vec![0.0; t], vec![0.0; t]);
+        if rng.random_bool(0.15) {
+            vo[rng.random_range(0..t)] = 1e-6;
+        }
+        let data = AxisData {
+            position,
+            velocity,
+            object_velocity: &vo,
+            object_position: &po,
+        };
+        let mut s = solver(config);
+        let info = *s.solve(&data);
+        let label = format!("case {case}");
+        assert!(info.status.is_solved(), "{label}: {info:?}");
+        check_kkt(&label, &config, &data, &s);
+        let at_rest = velocity == 0.0
+            && vo.iter().all(|&x| x == 0.0)
+            && position.abs() < 0.5
+            && (position == 0.0 || weights.beta == weights.gamma);
+        // Where a row sits on or next to its bound Clarabel's interior point stops up to 1e-6
+        // off it; its objective is never below ours.
+        let r = solve_axis(&config, &data, Accuracy::Tight);
+        let diff = max_abs_diff(s.solution(), &r.velocities);
+        worst[usize::from(at_rest)] = worst[usize::from(at_rest)].max(diff);
+        assert!(diff <= 1e-5, "{label}: {diff:e} m/s from Clarabel");
+        let (ours, theirs) = (
+            objective(&config, &data, s.solution()),
+            objective(&config, &data, &r.velocities),
+        );
+        assert!(
+            ours <= theirs + 1e-9 * theirs.abs().max(1.0),
+            "{label}: objective {ours} against Clarabel's {theirs}"
+        );
+        if at_rest {
+            settled += 1;
+            assert_eq!(
+                (info.work, info.iterations, info.polish_attempts),
+                (0, 0, 0),
+                "{label}: {info:?}"
+            );
+            assert!(s.solution().iter().all(|&x| x == 0.0), "{label}");
+        } else {
+            solved += 1;
+            assert!(
+                info.work > 0,
+                "{label}: not at rest, solved without work: {info:?}"
+            );
+        }
+    }
+    println!(
+        "{settled} settled at rest, {solved} solved; max |Δv| against Clarabel {:.1e} and {:.1e}",
+        worst[1], worst[0]
+    );
+    assert!(
+        settled >= 30 && solved >= 30,
+        "{settled} settled, {solved} solved"
+    );
+}
+
 /// A held axis (a rotation: a zero reference) given no work from rest or near it, cold and
 /// warm: its plan, residual and objective are those of the whole sweep written out here, to
 /// the bit, whatever signs of zero its state and reference carry (seeded cases); without the
