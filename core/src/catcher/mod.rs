@@ -111,8 +111,8 @@ pub const VERTICAL_WEIGHTS: crate::qp::Weights = crate::qp::Weights {
 /// for [`PLANNER_WORK_BUDGET_4MS`].
 pub const PLANNER_WORK_BUDGET: u32 = 4;
 
-/// The work budget that fits a 4 ms planner's tick, the default before the planner re-planned
-/// every tick: set it with `planner.dt = 0.004`.
+/// The work budget a 4 ms planner (`planner.dt = 0.004`) has room for: every axis's polish
+/// rounds of a cold plan within a tick's time.
 pub const PLANNER_WORK_BUDGET_4MS: u32 = 30;
 
 /// Standard gravity, m/s².
