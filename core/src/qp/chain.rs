@@ -51,8 +51,6 @@ struct Pieces<'a> {
     right_top: usize,
     right_end: usize,
     right: usize,
-    /// Free slots: capacity less both stacks.
-    free: usize,
 }
 
 impl Pieces<'_> {
@@ -70,7 +68,7 @@ impl Pieces<'_> {
         if length == 0.0 {
             return true;
         }
-        if self.free == 0 {
+        if self.left + self.right >= self.length.len() {
             return false;
         }
         let i = self.left_top;
@@ -78,7 +76,6 @@ impl Pieces<'_> {
         self.birth[i] = birth;
         self.left_top = self.next(i);
         self.left += 1;
-        self.free -= 1;
         true
     }
 
@@ -87,7 +84,7 @@ impl Pieces<'_> {
         if length == 0.0 {
             return true;
         }
-        if self.free == 0 {
+        if self.left + self.right >= self.length.len() {
             return false;
         }
         let i = self.prev(self.right_top);
@@ -95,7 +92,6 @@ impl Pieces<'_> {
         self.birth[i] = birth;
         self.right_top = i;
         self.right += 1;
-        self.free -= 1;
         true
     }
 
@@ -104,7 +100,6 @@ impl Pieces<'_> {
         let i = self.prev(self.left_top);
         self.left_top = i;
         self.left -= 1;
-        self.free += 1;
         (self.length[i], self.birth[i])
     }
 
@@ -113,7 +108,6 @@ impl Pieces<'_> {
         let i = self.right_top;
         self.right_top = self.next(i);
         self.right -= 1;
-        self.free += 1;
         (self.length[i], self.birth[i])
     }
 
@@ -129,7 +123,6 @@ impl Pieces<'_> {
             amount -= length.max(0.0);
             self.left_start = self.next(i);
             self.left -= 1;
-            self.free += 1;
         }
     }
 
@@ -145,7 +138,6 @@ impl Pieces<'_> {
             amount -= length.max(0.0);
             self.right_end = i;
             self.right -= 1;
-            self.free += 1;
         }
     }
 }
@@ -177,7 +169,6 @@ pub(crate) fn project(
     if t == 0 || active.len() < t || length.len() != birth.len() || length.len() <= 2 * t {
         return false;
     }
-    let free = length.len();
     let mut pieces = Pieces {
         length,
         birth,
@@ -187,7 +178,6 @@ pub(crate) fn project(
         right_top: 0,
         right_end: 0,
         right: 0,
-        free,
     };
     // The derivative is 0 on the flat piece [f1, f2] (made before this stage's term), the
     // domain is [lo, hi].
