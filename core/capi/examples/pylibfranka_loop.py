@@ -37,7 +37,7 @@ from pathlib import Path
 
 import pylibfranka as franka
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 c_double, c_uint32, c_int32, c_size_t = ctypes.c_double, ctypes.c_uint32, ctypes.c_int32, ctypes.c_size_t
 #: The FR3 catching pose (softcatch_fixtures::plant::FR3_CATCH_POSE).
 FR3_CATCH_POSE = [1.3487113847662768, 0.9667995453371758, -1.3856843191234565,
@@ -63,7 +63,8 @@ class Config(ctypes.Structure):
                 ("max_tick_gap", c_double), ("collision_joint_torque", c_double * 7),
                 ("collision_cartesian", c_double * 6),
                 ("has_expected_release", c_uint32), ("reserved", c_uint32),
-                ("expected_release", c_double * 3)]
+                ("expected_release", c_double * 3), ("planner_dt", c_double),
+                ("planner_work_budget", c_uint32), ("warm_up", c_uint32)]
 
 
 class RobotState(ctypes.Structure):

@@ -27,7 +27,7 @@
 #include <stdint.h>
 
 // Layout version of every struct of this ABI.
-#define SOFTCATCH_ABI_VERSION 2
+#define SOFTCATCH_ABI_VERSION 3
 
 // The tick ran the phase's law.
 #define SOFTCATCH_OK 0
@@ -134,6 +134,16 @@ typedef struct SoftcatchConfig {
   uint32_t reserved;
   // The release point, m, in `O` (read when `has_expected_release` is 1).
   double expected_release[3];
+  // The planner's step, s: a whole number of 1 ms ticks. The default re-plans every tick;
+  // 0.004 with `planner_work_budget` 30 is the 4 ms planner, for a processor that cannot
+  // afford a plan every tick.
+  double planner_dt;
+  // Work units a plan may spend (a polish round 2, an ADMM iteration 1), at least 4: it
+  // bounds every tick's plan. 6 suits a tracker's estimate, which moves every frame.
+  uint32_t planner_work_budget;
+  // 1: plan a short made-up catch on the Idle ticks and forget it, so that the first real
+  // plan finds its code warm (the plans are the same to the bit); 0: not.
+  uint32_t warm_up;
 } SoftcatchConfig;
 
 // libfranka's state and model outputs the tick needs, in libfranka's layouts: `O_T_EE` and

@@ -33,7 +33,7 @@ use softcatch_core::types::{Matrix6x7, Matrix7, Pose, RobotState, Wrench};
 use softcatch_core::{InputError, Vector7};
 
 /// Layout version of every struct of this ABI.
-pub const SOFTCATCH_ABI_VERSION: u32 = 2;
+pub const SOFTCATCH_ABI_VERSION: u32 = 3;
 
 /// The tick ran the phase's law.
 pub const SOFTCATCH_OK: i32 = 0;
@@ -125,6 +125,16 @@ pub struct SoftcatchConfig {
     pub reserved: u32,
     /// The release point, m, in `O` (read when `has_expected_release` is 1).
     pub expected_release: [f64; 3],
+    /// The planner's step, s: a whole number of 1 ms ticks. The default re-plans every tick;
+    /// 0.004 with `planner_work_budget` 30 is the 4 ms planner, for a processor that cannot
+    /// afford a plan every tick.
+    pub planner_dt: f64,
+    /// Work units a plan may spend (a polish round 2, an ADMM iteration 1), at least 4: it
+    /// bounds every tick's plan. 6 suits a tracker's estimate, which moves every frame.
+    pub planner_work_budget: u32,
+    /// 1: plan a short made-up catch on the Idle ticks and forget it, so that the first real
+    /// plan finds its code warm (the plans are the same to the bit); 0: not.
+    pub warm_up: u32,
 }
 
 /// libfranka's state and model outputs the tick needs, in libfranka's layouts: `O_T_EE` and
@@ -368,6 +378,13 @@ pub fn core_config(c: &SoftcatchConfig) -> Result<CatcherConfig, &'static str> {
         (_, 0) => return Err("has_expected_release: must be 0 or 1"),
         _ => return Err("reserved: must be 0"),
     };
+    config.planner.dt = c.planner_dt;
+    config.planner.work_budget = c.planner_work_budget;
+    config.warm_up = match c.warm_up {
+        0 => false,
+        1 => true,
+        _ => return Err("warm_up: must be 0 or 1"),
+    };
     Ok(config)
 }
 
@@ -408,6 +425,9 @@ pub unsafe extern "C" fn softcatch_config_default(robot: u32, out: *mut Softcatc
         has_expected_release: u32::from(d.expected_release.is_some()),
         reserved: 0,
         expected_release: d.expected_release.unwrap_or([0.0; 3]),
+        planner_dt: d.planner.dt,
+        planner_work_budget: d.planner.work_budget,
+        warm_up: u32::from(d.warm_up),
     };
     // SAFETY: checked non-null; the caller gives a writable struct.
     unsafe { out.write(c) };

@@ -1,5 +1,6 @@
-//! The C ABI from C: a whole catch of each method, run in closed loop on the fixture in Rust
-//! (the core's own API, on the inputs as the ABI converts them), recorded, then replayed by
+//! The C ABI from C: a whole catch of each method, and of VM-VIC with the 4 ms planner the
+//! configuration selects, run in closed loop on the fixture in Rust (the core's own API, on
+//! the inputs as the ABI converts them), recorded, then replayed by
 //! `tests/catch.c` through `include/softcatch.h` and `libsoftcatch.a`, compiled here with the
 //! system C compiler (`$CC`, default `cc`). The C program must reproduce every output bit for
 //! bit (the same code on the same inputs) and give each bad input its status.
@@ -13,7 +14,9 @@ use softcatch::{
     SOFTCATCH_METHOD_VM_VIC, SOFTCATCH_OK, SOFTCATCH_ROBOT_PANDA, SoftcatchConfig, SoftcatchInput,
     SoftcatchOutput, c_input, c_output, core_config, core_input, softcatch_config_default,
 };
-use softcatch_core::catcher::{Catcher, ObjectObservation, Phase, Status, TickInput, TickOutput};
+use softcatch_core::catcher::{
+    Catcher, ObjectObservation, PLANNER_WORK_BUDGET_4MS, Phase, Status, TickInput, TickOutput,
+};
 use softcatch_fixtures::{Plant, PlantConfig, RunStatus};
 
 const MAGIC: u32 = 0x5343_4331;
@@ -56,10 +59,11 @@ fn config(method: u32, plant: &PlantConfig) -> SoftcatchConfig {
     c
 }
 
-/// Runs the catch in Rust and writes the recording; returns the phases it went through.
-fn record(method: u32, path: &Path) -> Vec<Phase> {
+/// Runs the catch of `c` in Rust and writes the recording; returns the phases it went through
+/// and the plans it made.
+fn record(c: &SoftcatchConfig, path: &Path) -> (Vec<Phase>, u32) {
     let plant_config = PlantConfig::default();
-    let c = config(method, &plant_config);
+    let (c, method) = (*c, c.method);
     let model = (method != SOFTCATCH_METHOD_FP_IC).then(|| {
         let text = std::fs::read_to_string(model_path()).expect("the shipped model");
         let m = <softcatch_model::ModelFile>::from_json(&text)
@@ -113,7 +117,7 @@ fn record(method: u32, path: &Path) -> Vec<Phase> {
     }
     file[8..12].copy_from_slice(&ticks.to_ne_bytes());
     std::fs::write(path, file).expect("write the recording");
-    phases
+    (phases, catcher.plans())
 }
 
 /// `libsoftcatch.a` beside this test's binary: cargo builds every crate type of the library
@@ -153,13 +157,20 @@ fn c_replays_every_method_bit_for_bit_and_names_each_bad_input() {
         "{cc} failed:\n{}",
         String::from_utf8_lossy(&built.stderr)
     );
-    for (method, name) in [
-        (SOFTCATCH_METHOD_FP_IC, "FP-IC"),
-        (SOFTCATCH_METHOD_VM_IC, "VM-IC"),
-        (SOFTCATCH_METHOD_VM_VIC, "VM-VIC"),
+    let plant = PlantConfig::default();
+    let mut slow = config(SOFTCATCH_METHOD_VM_VIC, &plant);
+    slow.planner_dt = 0.004;
+    slow.planner_work_budget = PLANNER_WORK_BUDGET_4MS;
+    let mut plans = Vec::new();
+    for (c, name) in [
+        (config(SOFTCATCH_METHOD_FP_IC, &plant), "FP-IC"),
+        (config(SOFTCATCH_METHOD_VM_IC, &plant), "VM-IC"),
+        (config(SOFTCATCH_METHOD_VM_VIC, &plant), "VM-VIC"),
+        (slow, "VM-VIC, 4 ms planner"),
     ] {
-        let recording = dir.join(format!("{name}.bin"));
-        let phases = record(method, &recording);
+        let recording = dir.join(format!("{}.bin", name.replace([' ', ','], "")));
+        let (phases, n) = record(&c, &recording);
+        plans.push(n);
         assert!(
             phases.contains(&Phase::PostCatch) && !phases.contains(&Phase::Fault),
             "{name}: the Rust run caught: {phases:?}"
@@ -178,5 +189,12 @@ fn c_replays_every_method_bit_for_bit_and_names_each_bad_input() {
         );
         assert!(stdout.contains(" 0 mismatches"), "{stdout}");
     }
+    // The planner step set in the configuration reaches the core: the 4 ms planner plans a
+    // quarter as often over the same flight (the 1 ms one every tick).
+    let (every_tick, every_fourth) = (plans[2], plans[3]);
+    assert!(
+        every_tick > 100 && every_fourth.abs_diff(every_tick.div_ceil(4)) <= 1,
+        "plans at 1 ms {every_tick}, at 4 ms {every_fourth}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

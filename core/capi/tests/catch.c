@@ -123,6 +123,8 @@ int main(int argc, char **argv) {
     config.plate_mass = recorded.plate_mass;
     memcpy(config.plate_com, recorded.plate_com, sizeof config.plate_com);
     memcpy(config.sensor_offset, recorded.sensor_offset, sizeof config.sensor_offset);
+    config.planner_dt = recorded.planner_dt;
+    config.planner_work_budget = recorded.planner_work_budget;
     CHECK(memcmp(&config, &recorded, sizeof config) == 0,
           "the configuration built here differs from the Rust run's");
 
@@ -219,6 +221,23 @@ int main(int argc, char **argv) {
     CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
               SOFTCATCH_ERR_CONFIG && strstr(error, "reserved") != NULL,
           "reserved not zero: \"%s\"", error);
+    k = config;
+    k.warm_up = 2;
+    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
+              SOFTCATCH_ERR_CONFIG && strstr(error, "warm_up") != NULL,
+          "warm_up neither 0 nor 1: \"%s\"", error);
+    k = config;
+    k.planner_dt = 0.0025;
+    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
+              SOFTCATCH_ERR_CONFIG && strstr(error, "planner.dt") != NULL,
+          "planner step of 2.5 ticks: \"%s\"", error);
+    printf("planner step of 2.5 ticks: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
+    k = config;
+    k.planner_work_budget = 3;
+    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
+              SOFTCATCH_ERR_CONFIG && strstr(error, "work_budget") != NULL,
+          "work budget below 4: \"%s\"", error);
+    printf("work budget below 4: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
     k = config;
     k.method = 9;
     CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
