@@ -192,6 +192,7 @@ fn c_replays_every_method_bit_for_bit_and_names_each_bad_input() {
     // The planner step set in the configuration reaches the core: the 4 ms planner plans a
     // quarter as often over the same flight (the 1 ms one every tick).
     let (every_tick, every_fourth) = (plans[2], plans[3]);
+    println!("VM-VIC plans: {every_tick} at 1 ms, {every_fourth} at 4 ms");
     assert!(
         every_tick > 100 && every_fourth.abs_diff(every_tick.div_ceil(4)) <= 1,
         "plans at 1 ms {every_tick}, at 4 ms {every_fourth}"

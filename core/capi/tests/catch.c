@@ -91,6 +91,20 @@ static void expect_fault(const SoftcatchConfig *config, const unsigned char *mod
     softcatch_catcher_free(c);
 }
 
+/* softcatch_catcher_new refuses `config` with SOFTCATCH_ERR_CONFIG, leaves no catcher and
+ * names `field` in its message. */
+static void expect_refused(const SoftcatchConfig *config, const unsigned char *model,
+                           size_t model_len, const char *name, const char *field) {
+    SoftcatchCatcher *none = (SoftcatchCatcher *)1;
+    char error[256] = "";
+    int status = softcatch_catcher_new(config, model, model_len, &none, error, sizeof error);
+    CHECK(status == SOFTCATCH_ERR_CONFIG && none == NULL,
+          "%s: status %d, expected SOFTCATCH_ERR_CONFIG and no catcher", name, status);
+    CHECK(strstr(error, field) != NULL, "%s: message \"%s\" does not name %s", name, error,
+          field);
+    printf("%s: SOFTCATCH_ERR_CONFIG, \"%s\"\n", name, error);
+}
+
 int main(int argc, char **argv) {
     if (argc != 3) {
         fprintf(stderr, "usage: %s MODEL.json RECORDING.bin\n", argv[0]);
@@ -203,51 +217,31 @@ int main(int argc, char **argv) {
           "config version");
     k = config;
     k.object_mass = -1.0;
-    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "mass") != NULL,
-          "negative mass: \"%s\"", error);
-    printf("negative object mass: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
+    expect_refused(&k, model, model_len, "negative object mass", "mass");
     k = config;
     k.has_expected_release = 1;
     k.expected_release[0] = 0.45;
     k.expected_release[1] = NAN;
     k.expected_release[2] = 0.8;
-    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "expected_release") != NULL,
-          "NaN release point: \"%s\"", error);
-    printf("NaN release point: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
+    expect_refused(&k, model, model_len, "NaN release point", "expected_release");
     k = config;
     k.reserved = 1;
-    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "reserved") != NULL,
-          "reserved not zero: \"%s\"", error);
+    expect_refused(&k, model, model_len, "reserved not zero", "reserved");
     k = config;
     k.warm_up = 2;
-    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "warm_up") != NULL,
-          "warm_up neither 0 nor 1: \"%s\"", error);
+    expect_refused(&k, model, model_len, "warm_up neither 0 nor 1", "warm_up");
     k = config;
     k.planner_dt = 0.0025;
-    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "planner.dt") != NULL,
-          "planner step of 2.5 ticks: \"%s\"", error);
-    printf("planner step of 2.5 ticks: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
+    expect_refused(&k, model, model_len, "planner step of 2.5 ticks", "planner.dt");
     k = config;
     k.planner_work_budget = 3;
-    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "work_budget") != NULL,
-          "work budget below 4: \"%s\"", error);
-    printf("work budget below 4: SOFTCATCH_ERR_CONFIG, \"%s\"\n", error);
+    expect_refused(&k, model, model_len, "work budget below 4", "work_budget");
     k = config;
     k.method = 9;
-    CHECK(softcatch_catcher_new(&k, model, model_len, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "method") != NULL,
-          "unknown method: \"%s\"", error);
+    expect_refused(&k, model, model_len, "unknown method", "method");
     k = config;
     k.method = SOFTCATCH_METHOD_VM_VIC;
-    CHECK(softcatch_catcher_new(&k, NULL, 0, &none, error, sizeof error) ==
-              SOFTCATCH_ERR_CONFIG && strstr(error, "model") != NULL,
-          "VM-VIC without a model: \"%s\"", error);
+    expect_refused(&k, NULL, 0, "VM-VIC without a model", "model");
     const char *not_a_model = "{\"format\": \"something else\", \"version\": 1}";
     CHECK(softcatch_catcher_new(&config, (const unsigned char *)not_a_model,
                                 strlen(not_a_model), &none, error, sizeof error) ==
