@@ -138,8 +138,8 @@ typedef struct SoftcatchConfig {
   // 0.004 with `planner_work_budget` 30 is the 4 ms planner, for a processor that cannot
   // afford a plan every tick.
   double planner_dt;
-  // Work units a plan may spend (a polish round 2, an ADMM iteration 1), at least 4: it
-  // bounds every tick's plan. 6 suits a tracker's estimate, which moves every frame.
+  // Work units a plan may spend (a polish round 2, an ADMM iteration or check 1), at least
+  // 4: it bounds every tick's plan. 6 suits a tracker's estimate, which moves every frame.
   uint32_t planner_work_budget;
   // 1: plan a short made-up catch on the Idle ticks and forget it, so that the first real
   // plan finds its code warm (the plans are the same to the bit); 0: not.

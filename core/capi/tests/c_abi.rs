@@ -61,9 +61,9 @@ fn config(method: u32, plant: &PlantConfig) -> SoftcatchConfig {
 
 /// Runs the catch of `c` in Rust and writes the recording; returns the phases it went through
 /// and the plans it made.
-fn record(c: &SoftcatchConfig, path: &Path) -> (Vec<Phase>, u32) {
+fn record(c: SoftcatchConfig, path: &Path) -> (Vec<Phase>, u32) {
     let plant_config = PlantConfig::default();
-    let (c, method) = (*c, c.method);
+    let method = c.method;
     let model = (method != SOFTCATCH_METHOD_FP_IC).then(|| {
         let text = std::fs::read_to_string(model_path()).expect("the shipped model");
         let m = <softcatch_model::ModelFile>::from_json(&text)
@@ -169,7 +169,7 @@ fn c_replays_every_method_bit_for_bit_and_names_each_bad_input() {
         (slow, "VM-VIC, 4 ms planner"),
     ] {
         let recording = dir.join(format!("{}.bin", name.replace([' ', ','], "")));
-        let (phases, n) = record(&c, &recording);
+        let (phases, n) = record(c, &recording);
         plans.push(n);
         assert!(
             phases.contains(&Phase::PostCatch) && !phases.contains(&Phase::Fault),
